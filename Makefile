@@ -1,0 +1,30 @@
+# Two commands do all the set-up on a machine with Python 3.11+:
+#   make demo   installs bed2d in .venv and runs its main job on the embedded default
+#   make test   installs the test extra and runs the test suite
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+OUT ?= out/demo
+
+.PHONY: demo test test-fast venv clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+venv: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+
+demo: venv
+	$(BIN)/bed2d reproduce --out $(OUT)
+
+test: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pytest
+
+test-fast: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pytest -m "not slow"
+
+clean:
+	rm -rf $(VENV) out

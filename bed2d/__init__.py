@@ -1,0 +1,32 @@
+"""bed2d: a 2D granular bed for impact experiments, and the Katsuragi-Durian force-law analysis.
+
+>>> import bed2d
+>>> cfg = bed2d.Config()
+>>> cfg.replace(drop={"height": 0.2}).drop.height
+0.2
+"""
+
+from .spec import BedSpec, Config, ConfigError, DropSpec, ProjectileSpec, SolverSpec, load_config
+
+__all__ = ["BedSpec", "Config", "ConfigError", "DropSpec", "ProjectileSpec", "SolverSpec", "load_config",
+           "build_bed", "drop", "Run", "Trajectory", "get_bed"]
+
+
+def __getattr__(name):
+    # The simulator (pymunk) loads only when asked for, so `bed2d.analysis` works without it.
+    if name == "build_bed":
+        from .bed import build_bed
+        return build_bed
+    if name == "get_bed":
+        from .cache import get_bed
+        return get_bed
+    if name == "drop":
+        from .drop import drop
+        return drop
+    if name == "Run":
+        from .record import Run
+        return Run
+    if name == "Trajectory":
+        from .trajectory import Trajectory
+        return Trajectory
+    raise AttributeError(name)

@@ -1,0 +1,140 @@
+"""Building a bed: pour polydisperse disks into the box and let them settle.
+
+A :class:`Bed` is plain data (arrays of radii, positions and velocities, plus
+its statistics), so it can be cached, sent to another process, and rebuilt into
+a pymunk space by :mod:`bed2d.world`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import bulk_area_fraction, surface_profile
+from .progress import Progress
+from .spec import G, BedSpec, SolverSpec
+from .world import BodyReader, add_grains, make_space
+
+TARGET_AREA_FRACTION = 0.82
+"""Expected packing of poured frictional polydisperse disks; sets how many grains to pour."""
+
+SETTLE_CHECK_EVERY = 100
+"""Steps between checks of the fastest grain during settling."""
+
+
+@dataclass(frozen=True)
+class Bed:
+    """A settled bed: grain arrays (SI units, in the order they enter the space) and statistics."""
+
+    spec: BedSpec
+    solver: SolverSpec
+    radius: np.ndarray            # (n,) [m]
+    position: np.ndarray          # (n, 2) [m], floor at y = 0, walls at x = 0 and x = width
+    angle: np.ndarray             # (n,) [rad]
+    velocity: np.ndarray          # (n, 2) [m/s]
+    angular_velocity: np.ndarray  # (n,) [rad/s]
+    settle_time: float            # simulated settling time [s]
+    settle_wall_time: float       # wall-clock time of the settling [s]
+    settled: bool                 # False if max_settle_time ran out first
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def n_grains(self) -> int:
+        return len(self.radius)
+
+    def surface_under(self, x0: float, radius: float) -> float:
+        """Height [m] at which the bottom of a disk of ``radius`` falling straight down at x0 first touches a grain."""
+        dx = self.position[:, 0] - x0
+        reach = radius + self.radius
+        near = np.abs(dx) < reach
+        if not near.any():
+            return 0.0
+        centre = self.position[near, 1] + np.sqrt(reach[near] ** 2 - dx[near] ** 2)
+        return float(centre.max() - radius)
+
+
+def grain_diameters(spec: BedSpec, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n diameters [m] drawn from the spec's size distribution."""
+    d = spec.grain_diameter
+    if spec.size_distribution == "uniform":
+        return d * (1 + rng.uniform(-spec.polydispersity, spec.polydispersity, n))
+    # bidisperse: mean diameter by number equals grain_diameter
+    f, ratio = spec.large_fraction, spec.size_ratio
+    small = d / (f * ratio + (1 - f))
+    large = rng.random(n) < f
+    return np.where(large, small * ratio, small)
+
+
+def pour_diameters(spec: BedSpec, rng: np.random.Generator) -> np.ndarray:
+    """Diameters of enough grains to fill the box to fill_depth at the expected packing."""
+    sample = grain_diameters(spec, 4096, np.random.default_rng(rng.integers(2**63)))
+    mean_area = float(np.mean(math.pi * sample**2 / 4))
+    n = int(round(TARGET_AREA_FRACTION * spec.width * spec.fill_depth / mean_area))
+    return grain_diameters(spec, n, rng)
+
+
+def pour_positions(spec: BedSpec, diameters: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A loose grid above the floor, one grain per cell, with a little jitter to break symmetry."""
+    cell = 1.05 * diameters.max()
+    n_x = int(spec.width // cell)
+    i = np.arange(len(diameters))
+    x = cell * (i % n_x + 0.5) + (spec.width - n_x * cell) / 2
+    y = cell * (i // n_x + 0.5)
+    slack = (cell - diameters) / 2
+    x = x + rng.uniform(-1, 1, len(i)) * slack
+    return np.column_stack([x, y])
+
+
+def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
+    """Pour and settle a bed: step until the fastest grain is slower than spec.settle_speed."""
+    start = time.perf_counter()
+    rng = np.random.default_rng(spec.seed)
+    diameters = pour_diameters(spec, rng)
+    position = pour_positions(spec, diameters, rng)
+    space = make_space(spec, solver)
+    bodies = add_grains(space, spec, diameters / 2, position)
+    reader = BodyReader(space, bodies)
+    # Grains start at rest: do not test for rest before the top row could have landed.
+    fall_time = math.sqrt(2 * position[:, 1].max() / G)
+    n_max = int(math.ceil(spec.max_settle_time / solver.dt))
+    progress = progress or Progress(None, quiet=True)
+    progress.start(f"settling {len(diameters)} grains", total=n_max, unit="step")
+    steps, settled = 0, False
+    while steps < n_max:
+        for _ in range(SETTLE_CHECK_EVERY):
+            space.step(solver.dt)
+        steps += SETTLE_CHECK_EVERY
+        progress.update(SETTLE_CHECK_EVERY)
+        if steps * solver.dt > fall_time and reader.max_speed() < spec.settle_speed:
+            settled = True
+            break
+    progress.close()
+    state = reader.read()
+    bed = Bed(spec=spec, solver=solver, radius=diameters / 2, position=state["position"],
+              angle=state["angle"], velocity=state["velocity"],
+              angular_velocity=state["angular_velocity"], settle_time=steps * solver.dt,
+              settle_wall_time=time.perf_counter() - start, settled=settled)
+    return with_stats(bed)
+
+
+def with_stats(bed: Bed) -> Bed:
+    """The bed with its statistics filled in (all lengths in m)."""
+    spec = bed.spec
+    x_grid, top = surface_profile(bed.position, bed.radius, spec.width, spec.grain_diameter)
+    surface = float(np.median(top))
+    stats = {
+        "n_grains": bed.n_grains,
+        "area_fraction": bulk_area_fraction(bed.position, bed.radius, spec.width, surface,
+                                            margin=3 * spec.grain_diameter),
+        "surface_height": surface,
+        "surface_roughness": float(np.std(top)),
+        "settle_time": bed.settle_time,
+        "settle_wall_time": bed.settle_wall_time,
+        "settled": bed.settled,
+        "max_grain_speed": float(np.sqrt((bed.velocity**2).sum(axis=1)).max()),
+    }
+    object.__setattr__(bed, "stats", stats)
+    return bed

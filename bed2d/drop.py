@@ -1,0 +1,198 @@
+"""Dropping the projectile into a settled bed and recording its trajectory.
+
+Each step of :func:`drop`, in order::
+
+    v_before = projectile velocity
+    space.step(dt)                       # gravity, contacts, positions
+    J = sum of the projectile's contact impulses over this step
+    record t, z, v, a = (v - v_before)/dt, f_contact = J_y/dt   (every record_stride steps)
+    writers whose period divides the step see the space (frames for a GIF, ...)
+    stop if at rest for rest_time, past max_time, or a failure check trips
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import pymunk
+import pymunk.batch
+
+from .bed import Bed
+from .progress import Progress
+from .record import Run
+from .spec import G, Config
+from .trajectory import Trajectory
+from .world import BodyReader, add_grains, add_projectile, make_space, projectile_mass
+
+START_GAP_FRACTION = 0.05
+"""The projectile starts at least this fraction of the smallest grain diameter above the surface."""
+
+START_GAP_STEPS = 3
+"""... and at least this many steps of travel above it, so the record holds the speed before contact."""
+
+CHECK_EVERY = 50
+"""Steps between the failure checks that read every grain."""
+
+MAX_OVERLAP_FRACTION = 0.25
+"""A contact overlap deeper than this fraction of the smallest grain diameter fails the run."""
+
+
+class SimulationFailed(RuntimeError):
+    """The solver produced unphysical state; the message says what and when."""
+
+
+@dataclass
+class StepState:
+    """What a writer sees: the live space and the time since release [s]."""
+
+    space: pymunk.Space
+    projectile: pymunk.Body
+    grains: list[pymunk.Body]
+    step: int
+    time: float
+    surface: float
+
+
+class Writer(Protocol):
+    period: int  # steps between calls
+
+    def __call__(self, state: StepState) -> None: ...
+
+
+def impact_setup(bed: Bed, cfg: Config) -> tuple[float, float, float, float]:
+    """(x0, surface height, start height of the projectile's bottom, start speed) [m, m/s].
+
+    The free fall from ``height`` is not simulated: the projectile starts a small
+    gap above the first-contact height, moving down at sqrt(2 g (h - gap)).
+    """
+    x0 = bed.spec.width / 2 + cfg.projectile.x_offset
+    surface = bed.surface_under(x0, cfg.projectile.diameter / 2)
+    v0 = math.sqrt(2 * G * cfg.drop.height)
+    gap = min(cfg.drop.height, max(START_GAP_FRACTION * bed.spec.min_grain_diameter,
+                                   START_GAP_STEPS * v0 * cfg.solver.dt))
+    speed = math.sqrt(2 * G * (cfg.drop.height - gap))
+    return x0, surface, surface + gap, speed
+
+
+def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Progress | None = None) -> Run:
+    """Drop the projectile from cfg.drop.height into ``bed``; returns the recorded run.
+
+    A run whose failure checks trip is returned with status "failed: ..." and the
+    data recorded until then; nothing is raised.
+    """
+    if bed.spec != cfg.bed or bed.solver != cfg.solver:
+        raise ValueError("the bed was built from another bed or solver spec than cfg's")
+    wall_start = time.perf_counter()
+    spec, solver, dspec = cfg.bed, cfg.solver, cfg.drop
+    dt = solver.dt
+    space = make_space(spec, solver)
+    grains = add_grains(space, spec, bed.radius, bed.position, bed.angle, bed.velocity, bed.angular_velocity)
+    x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
+    radius = cfg.projectile.diameter / 2
+    body = add_projectile(space, spec, cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
+    mass = projectile_mass(spec, cfg.projectile)
+    checker = FailureCheck(space, grains, body, radius, bed)
+
+    n_max = int(math.ceil(dspec.max_time / dt))
+    stride = dspec.record_stride
+    rows = []
+    impulse = [0.0, 0.0]
+
+    def add_impulse(arbiter: pymunk.Arbiter) -> None:
+        j = arbiter.total_impulse  # on the body whose arbiters are iterated: shapes[0] is the projectile's
+        impulse[0] += j.x
+        impulse[1] += j.y
+
+    step_contact = None
+    rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
+    status = "time_limit"
+    progress = progress or Progress(quiet=True)
+    progress.start(f"drop h={dspec.height:g} m", total=n_max, unit="step")
+    n = 0
+    for n in range(1, n_max + 1):
+        v_before = body.velocity.y
+        space.step(dt)
+        impulse[0] = impulse[1] = 0.0
+        body.each_arbiter(add_impulse)
+        if step_contact is None and (impulse[0] or impulse[1]):
+            step_contact = n
+        pos, vel = body.position, body.velocity
+        if n % stride == 0:
+            rows.append((n * dt, pos.y - radius - surface, vel.y, (vel.y - v_before) / dt,
+                         impulse[1] / dt, pos.x - spec.width / 2))
+        state = None
+        for writer in writers:
+            if n % writer.period == 0:
+                state = state or StepState(space, body, grains, n, n * dt, surface)
+                writer(state)
+        reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
+        if reason:
+            status = f"failed: {reason}"
+            break
+        if step_contact is not None:
+            rest_steps = rest_steps + 1 if vel.length < dspec.rest_speed else 0
+            if rest_steps >= rest_needed:
+                status = "ok"
+                break
+        if n % 100 == 0:
+            progress.update(100)
+    progress.close()
+
+    data = np.array(rows, dtype=float).reshape(-1, 6)
+    t_contact = (step_contact - 1) * dt if step_contact is not None else 0.0
+    traj = Trajectory(t=data[:, 0] - t_contact, z=data[:, 1], v=data[:, 2], a=data[:, 3],
+                      f_contact=data[:, 4], x=data[:, 5], mass=mass, diameter=cfg.projectile.diameter,
+                      height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
+                      status=status)
+    wall = time.perf_counter() - wall_start
+    return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n)
+
+
+class FailureCheck:
+    """Detects lost grains, a projectile through the floor or a wall, deep overlaps and non-finite state."""
+
+    def __init__(self, space: pymunk.Space, grains: list[pymunk.Body], projectile: pymunk.Body,
+                 radius: float, bed: Bed):
+        self.reader = BodyReader(space, grains)
+        self.space = space
+        self.projectile_body = projectile
+        self.width = bed.spec.width
+        self.d_min = bed.spec.min_grain_diameter
+        self.radius = radius
+
+    def projectile(self, step: int) -> str | None:
+        p = self.projectile_body.position
+        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+            return f"projectile position not finite at step {step}"
+        if p.y < self.radius - MAX_OVERLAP_FRACTION * self.d_min:
+            return f"projectile passed through the floor at step {step}"
+        if not (self.radius - self.d_min < p.x < self.width - self.radius + self.d_min):
+            return f"projectile passed through a side wall at step {step}"
+        return None
+
+    def grains(self, step: int) -> str | None:
+        pos = self.reader.read()["position"]
+        if not np.isfinite(pos).all():
+            return f"grain position not finite at step {step}"
+        x, y = pos[:, 0], pos[:, 1]
+        lost = (x < -self.d_min) | (x > self.width + self.d_min) | (y < -self.d_min)
+        if lost.any():
+            return f"{int(lost.sum())} grain(s) left the container at step {step}"
+        deepest = max_overlap(self.space)
+        if deepest > MAX_OVERLAP_FRACTION * self.d_min:
+            return (f"contact overlap {deepest:.3g} m exceeds {MAX_OVERLAP_FRACTION} of the smallest "
+                    f"grain diameter at step {step}")
+        return None
+
+
+def max_overlap(space: pymunk.Space) -> float:
+    """Deepest penetration [m] among all contacts of the space (one batch call)."""
+    fields = pymunk.batch.ArbiterFields.DISTANCE_1 | pymunk.batch.ArbiterFields.DISTANCE_2
+    buf = pymunk.batch.Buffer()
+    pymunk.batch.get_space_arbiters(space, fields, buf)
+    dist = np.frombuffer(buf.float_buf(), dtype=np.float64)
+    return float(max(0.0, -dist.min())) if len(dist) else 0.0

@@ -1,0 +1,328 @@
+"""Specifications of a bed, a projectile, a drop and the solver.
+
+Every spec is a small frozen dataclass in SI units. Each field's metadata holds
+its unit and the rule it must obey; rules are checked when the spec is made,
+so a bad value fails at once with a one-line :class:`ConfigError` that names
+the field, the value and the rule.
+
+>>> cfg = Config()
+>>> cfg.projectile.diameter
+0.016
+>>> with_overrides(cfg, ["projectile.diameter=0.02"]).projectile.diameter
+0.02
+>>> with_overrides(cfg, ["bed.friction=-1"])
+Traceback (most recent call last):
+...
+bed2d.spec.ConfigError: bed.friction = -1: must be >= 0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+G = 9.81
+"""Gravitational acceleration [m/s^2]."""
+
+# pymunk's collision_bias is exp(-1/tau); below this tau it underflows to 0.
+MIN_OVERLAP_RELAXATION_TIME = 1.0 / 700.0
+
+
+class ConfigError(ValueError):
+    """A configuration value breaks its rule. str() is one line."""
+
+
+def _rule(unit: str, rule: str, check, doc: str, kind: type = float):
+    return {"unit": unit, "rule": rule, "check": check, "doc": doc, "kind": kind}
+
+
+def _positive(unit, doc, kind=float):
+    return _rule(unit, "must be > 0", lambda x: x > 0, doc, kind)
+
+
+def _non_negative(unit, doc, kind=float):
+    return _rule(unit, "must be >= 0", lambda x: x >= 0, doc, kind)
+
+
+def _fraction(doc, lo_open=False):
+    if lo_open:
+        return _rule("1", "must be in (0, 1)", lambda x: 0 < x < 1, doc)
+    return _rule("1", "must be in [0, 1)", lambda x: 0 <= x < 1, doc)
+
+
+def _spec_field(default, meta):
+    return field(default=default, metadata=meta)
+
+
+class _Spec:
+    """Shared validation: type and rule of every field, from its metadata."""
+
+    SECTION = ""
+
+    def __post_init__(self):
+        for f in fields(self):
+            meta = f.metadata
+            value = getattr(self, f.name)
+            name = f"{self.SECTION}.{f.name}"
+            kind = meta.get("kind", float)
+            if kind is str:
+                if not isinstance(value, str) or not meta["check"](value):
+                    raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"{name} = {value!r}: must be a number")
+            if kind is int:
+                if not (math.isfinite(value) and float(value).is_integer()):
+                    raise ConfigError(f"{name} = {value!r}: must be a whole number")
+                value = int(value)
+            else:
+                if not math.isfinite(value):
+                    raise ConfigError(f"{name} = {value!r}: must be finite")
+                value = float(value)
+            object.__setattr__(self, f.name, value)
+            if not meta["check"](value):
+                raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
+
+
+@dataclass(frozen=True)
+class BedSpec(_Spec):
+    """A box (floor and two side walls) filled with frictional disks poured under gravity.
+
+    Friction mixing: pymunk multiplies the ``friction`` of the two shapes in a
+    contact. bed2d gives grains sqrt(friction), walls wall_friction/sqrt(friction)
+    and the projectile projectile.friction/sqrt(friction), so grain-grain,
+    grain-wall and grain-projectile contacts act with exactly the configured
+    coefficients. (Projectile-wall contacts then get
+    projectile.friction * wall_friction / friction.) Restitution is mixed the
+    same way, with one coefficient for every contact.
+    """
+
+    SECTION = "bed"
+    grain_diameter: float = _spec_field(0.002, _positive("m", "mean grain diameter"))
+    size_distribution: str = _spec_field("uniform", _rule(
+        "", "must be 'uniform' or 'bidisperse'", lambda s: s in ("uniform", "bidisperse"),
+        "'uniform': diameters uniform in grain_diameter*(1 +- polydispersity); "
+        "'bidisperse': two sizes with size_ratio and large_fraction", kind=str))
+    polydispersity: float = _spec_field(0.2, _fraction("uniform: half-width of the diameter spread, relative"))
+    size_ratio: float = _spec_field(1.4, _rule(
+        "1", "must be >= 1", lambda x: x >= 1, "bidisperse: large/small diameter ratio"))
+    large_fraction: float = _spec_field(0.5, _rule(
+        "1", "must be in [0, 1]", lambda x: 0 <= x <= 1, "bidisperse: number fraction of large grains"))
+    grain_density: float = _spec_field(2500.0, _positive("kg/m^3", "grain material density (glass: 2500)"))
+    thickness: float = _spec_field(0.002, _positive(
+        "m", "thickness of the 2D layer: mass = density * area * thickness, for grains and projectile"))
+    friction: float = _spec_field(0.5, _rule(
+        "1", "must be in [0, 2]", lambda x: 0 <= x <= 2, "friction coefficient between two grains"))
+    wall_friction: float = _spec_field(0.5, _rule(
+        "1", "must be in [0, 2]", lambda x: 0 <= x <= 2, "friction coefficient between grain and wall or floor"))
+    restitution: float = _spec_field(0.0, _rule(
+        "1", "must be in [0, 1]", lambda x: 0 <= x <= 1, "coefficient of restitution of every contact"))
+    width: float = _spec_field(0.128, _positive("m", "inner width of the container"))
+    fill_depth: float = _spec_field(0.072, _positive("m", "target height of the settled bed"))
+    seed: int = _spec_field(1, _non_negative("", "seed of grain sizes and pouring (the bed realization)", int))
+    settle_speed: float = _spec_field(0.01, _positive(
+        "m/s", "settling ends when the fastest grain is slower than this"))
+    max_settle_time: float = _spec_field(3.0, _positive("s", "settling gives up after this simulated time"))
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.width < 10 * self.grain_diameter:
+            raise ConfigError(f"bed.width = {self.width!r}: must be at least 10 grain diameters")
+        if self.fill_depth < 5 * self.grain_diameter:
+            raise ConfigError(f"bed.fill_depth = {self.fill_depth!r}: must be at least 5 grain diameters")
+
+    @property
+    def min_grain_diameter(self) -> float:
+        """Smallest diameter the size distribution can give [m]."""
+        if self.size_distribution == "uniform":
+            return self.grain_diameter * (1 - self.polydispersity)
+        if self.large_fraction >= 1:
+            return self.grain_diameter
+        return self.grain_diameter / self.size_ratio if self.large_fraction > 0 else self.grain_diameter
+
+
+@dataclass(frozen=True)
+class ProjectileSpec(_Spec):
+    """The heavy disk dropped into the bed."""
+
+    SECTION = "projectile"
+    diameter: float = _spec_field(0.016, _positive("m", "projectile diameter D_b"))
+    density: float = _spec_field(7800.0, _positive("kg/m^3", "projectile density (steel: 7800)"))
+    friction: float = _spec_field(0.5, _rule(
+        "1", "must be in [0, 2]", lambda x: 0 <= x <= 2, "friction coefficient between projectile and grain"))
+    x_offset: float = _spec_field(0.0, _rule(
+        "m", "must be finite", lambda x: True, "impact point relative to the container's centre line"))
+
+
+@dataclass(frozen=True)
+class DropSpec(_Spec):
+    """One drop and what is recorded of it.
+
+    The free fall is not simulated: the projectile starts just above the local
+    surface, moving down at the speed that the rest of the fall would give, so
+    that it meets the surface at v0 = sqrt(2 g height).
+    """
+
+    SECTION = "drop"
+    height: float = _spec_field(0.1, _non_negative("m", "free-fall height h above the surface"))
+    rest_speed: float = _spec_field(0.02, _positive("m/s", "the projectile counts as at rest below this speed"))
+    rest_time: float = _spec_field(0.02, _positive("s", "the drop ends once the projectile has rested this long"))
+    max_time: float = _spec_field(0.6, _positive("s", "the drop ends at this time after release in any case"))
+    record_stride: int = _spec_field(1, _positive("steps", "record every this many steps", int))
+    smoothing_time: float = _spec_field(0.004, _positive("s", "window of the smoothed acceleration a_smooth"))
+
+
+@dataclass(frozen=True)
+class SolverSpec(_Spec):
+    """pymunk solver settings, scaled to the grain size rather than pymunk's absolute defaults."""
+
+    SECTION = "solver"
+    dt: float = _spec_field(1e-4, _positive("s", "time step"))
+    iterations: int = _spec_field(15, _positive("", "solver iterations per step", int))
+    collision_slop: float = _spec_field(0.01, _fraction(
+        "allowed overlap, in units of the mean grain diameter (pymunk's is absolute: 0.1)"))
+    overlap_relaxation_time: float = _spec_field(2.5e-3, _rule(
+        "s", f"must be >= {MIN_OVERLAP_RELAXATION_TIME:.6f} (pymunk's collision_bias underflows below)",
+        lambda x: x >= MIN_OVERLAP_RELAXATION_TIME,
+        "overlaps decay as exp(-t/tau); sets pymunk's collision_bias = exp(-1/tau)"))
+    broadphase: str = _spec_field("hash", _rule(
+        "", "must be 'hash' or 'tree'", lambda s: s in ("hash", "tree"),
+        "collision broadphase: pymunk's spatial hash, or its default bounding-box tree", kind=str))
+
+
+@dataclass(frozen=True)
+class Config:
+    """Everything that defines a drop: bed, projectile, drop and solver."""
+
+    bed: BedSpec = field(default_factory=BedSpec)
+    projectile: ProjectileSpec = field(default_factory=ProjectileSpec)
+    drop: DropSpec = field(default_factory=DropSpec)
+    solver: SolverSpec = field(default_factory=SolverSpec)
+
+    def __post_init__(self):
+        bed, proj = self.bed, self.projectile
+        if proj.diameter >= bed.width / 2:
+            raise ConfigError(
+                f"projectile.diameter = {proj.diameter!r}: must be less than half of bed.width ({bed.width!r})")
+        if bed.fill_depth < 2 * proj.diameter:
+            raise ConfigError(
+                f"bed.fill_depth = {bed.fill_depth!r}: must be at least 2 projectile diameters "
+                f"({2 * proj.diameter!r})")
+        if abs(proj.x_offset) + proj.diameter / 2 > bed.width / 2:
+            raise ConfigError(
+                f"projectile.x_offset = {proj.x_offset!r}: the projectile must lie inside the container")
+        if bed.friction == 0 and (bed.wall_friction > 0 or proj.friction > 0):
+            raise ConfigError(
+                "bed.friction = 0.0: with frictionless grains, bed.wall_friction and "
+                "projectile.friction must be 0 too (pymunk multiplies the shapes' values)")
+        if self.solver.collision_slop * bed.grain_diameter >= bed.min_grain_diameter / 4:
+            raise ConfigError(
+                f"solver.collision_slop = {self.solver.collision_slop!r}: must be below a quarter "
+                "of the smallest grain diameter")
+
+    def replace(self, **sections: Any) -> "Config":
+        """A copy with some fields changed: ``cfg.replace(drop={"height": 0.2})``."""
+        new = {}
+        for name, changes in sections.items():
+            new[name] = dataclasses.replace(getattr(self, name), **changes)
+        return dataclasses.replace(self, **new)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {f.name: dataclasses.asdict(getattr(self, f.name)) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Config":
+        """Build from nested dicts; unknown sections or keys are a ConfigError."""
+        if not isinstance(data, dict):
+            raise ConfigError("configuration: must be a table of sections")
+        sections = {f.name: f.default_factory for f in fields(cls)}
+        kwargs = {}
+        for name, values in data.items():
+            if name not in sections:
+                raise ConfigError(f"{name}: unknown section{_did_you_mean(name, sections)}")
+            spec_cls = sections[name]
+            if not isinstance(values, dict):
+                raise ConfigError(f"{name}: must be a table of fields")
+            known = [f.name for f in fields(spec_cls)]
+            for key in values:
+                if key not in known:
+                    raise ConfigError(f"{name}.{key}: unknown field{_did_you_mean(key, known)}")
+            kwargs[name] = spec_cls(**values)
+        return cls(**kwargs)
+
+    def to_toml(self, comments: bool = True) -> str:
+        """The configuration as TOML; with comments, each field's unit and meaning."""
+        text = tomli_w.dumps(self.to_dict())
+        if not comments:
+            return text
+        docs = {}
+        for section in fields(self):
+            for f in fields(section.default_factory):
+                unit = f.metadata.get("unit", "")
+                unit = f" [{unit}]" if unit and unit not in ("", "1") else ""
+                docs[(section.name, f.name)] = f"{f.metadata.get('doc', '')}{unit}"
+        out, section = [], None
+        for line in text.splitlines():
+            if line.startswith("["):
+                section = line.strip("[]")
+            elif "=" in line and section:
+                key = line.split("=", 1)[0].strip()
+                doc = docs.get((section, key))
+                if doc:
+                    line = f"{line:<32} # {doc}"
+            out.append(line)
+        return "\n".join(out) + "\n"
+
+
+def _did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(options)})"
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
+    """Read a TOML file (missing sections and fields take defaults), then apply overrides."""
+    cfg = Config()
+    if path is not None:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{path}: malformed TOML ({exc})") from None
+        cfg = Config.from_dict(data)
+    return with_overrides(cfg, overrides or [])
+
+
+def with_overrides(cfg: Config, overrides: list[str]) -> Config:
+    """Apply ``section.field=value`` strings (values parsed as TOML, else as strings)."""
+    data = cfg.to_dict()
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot:
+            raise ConfigError(f"--set {item!r}: must look like section.field=value")
+        if section not in data:
+            raise ConfigError(f"{section}: unknown section{_did_you_mean(section, data)}")
+        if name not in data[section]:
+            raise ConfigError(f"{section}.{name}: unknown field{_did_you_mean(name, data[section])}")
+        data[section][name] = _parse_value(raw.strip())
+    return Config.from_dict(data)
+
+
+def _parse_value(raw: str) -> Any:
+    if raw.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
+        return float(raw)
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
