@@ -49,7 +49,92 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--height", type=float, help="free-fall height h [m] (sets drop.height)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_drop)
+
+    p = sub.add_parser("analyze", help="force-law analysis of recorded runs in DIR (no simulation)")
+    p.add_argument("dir", type=Path, metavar="DIR", help="folder holding runs (any depth of */run.json)")
+    p.add_argument("--out", type=Path, metavar="OUT", help="where to write the analysis (default: DIR)")
+    _analysis_options(p)
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("reproduce", help="the main job: beds, drops over a range of heights, analysis, figures")
+    _common(p, seed=False)
+    p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR",
+                   help="output folder (default: out/reproduce)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="bed realizations (default: 1 2)")
+    p.add_argument("--heights", type=int, default=10, help="number of drop heights (default: 10)")
+    p.add_argument("--max-speed", type=float, default=7.0,
+                   help="largest impact speed in units of sqrt(g D_b) (default: 7)")
+    p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    _analysis_options(p)
+    p.set_defaults(func=cmd_reproduce)
     return parser
+
+
+def _analysis_options(p) -> None:
+    p.add_argument("--acceleration", choices=("kinematic", "contact"), default="kinematic",
+                   help="acceleration from dv/dt (kinematic) or from the summed contact impulses (contact)")
+    p.add_argument("--bootstrap", type=int, default=300, help="bootstrap resamples for the intervals")
+
+
+def _options(args):
+    from .analysis import AnalysisOptions
+    if args.bootstrap < 10:
+        raise UsageError(f"--bootstrap {args.bootstrap}: must be at least 10")
+    return AnalysisOptions(acceleration=args.acceleration, n_bootstrap=args.bootstrap)
+
+
+def _print_paths(paths: dict) -> None:
+    for name, path in paths.items():
+        print(f"  {name:<14} {path}")
+
+
+def cmd_analyze(args) -> int:
+    from .report import analyze_runs, load_runs
+    if not args.dir.is_dir():
+        raise UsageError(f"DIR {args.dir}: not a folder")
+    out = check_out_dir(args.out or args.dir)
+    try:
+        runs = load_runs(args.dir)
+    except FileNotFoundError as exc:
+        raise UsageError(str(exc)) from None
+    try:
+        res, paths = analyze_runs(runs, out, _options(args))
+    except ValueError as exc:
+        raise UsageError(f"analysis: {exc}") from None
+    print(headline(res))
+    _print_paths(paths)
+    return 0
+
+
+def headline(res) -> str:
+    j = res.to_json()
+    dr, fr = j["drag"], j["friction"]
+    return (f"d1 = {dr['d1'] * 1e2:.3g} cm (68 %: {dr['d1_ci68'][0] * 1e2:.3g}-{dr['d1_ci68'][1] * 1e2:.3g} cm), "
+            f"d1/D_b = {dr['d1/D_b']:.3g}; k/m = {fr['k_over_m']:.4g} s^-2 "
+            f"(68 %: {fr['k_over_m_ci68'][0]:.4g}-{fr['k_over_m_ci68'][1]:.4g}), "
+            f"(k/m)/(g/D_b) = {fr['(k/m)/(g/D_b)']:.3g}; from {j['n_drops']} drops")
+
+
+def cmd_reproduce(args) -> int:
+    import time
+    from .report import reproduce
+    cfg = config_from_args(args)
+    out = check_out_dir(args.out)
+    if args.heights < 3:
+        raise UsageError(f"--heights {args.heights}: must be at least 3")
+    if not (0 < args.max_speed <= 12):
+        raise UsageError(f"--max-speed {args.max_speed}: must be in (0, 12] (units of sqrt(g D_b))")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    start = time.perf_counter()
+    sweep, res, paths = reproduce(cfg, out, seeds=args.seeds, n_heights=args.heights,
+                                  max_speed_over_vc=args.max_speed, workers=args.workers,
+                                  cache_dir=args.cache_dir, progress=_progress(args), options=_options(args))
+    print(f"{len(sweep.runs)} drops ({sweep.computed} computed, {sweep.reused} reused, "
+          f"{len(sweep.failed)} failed) in {time.perf_counter() - start:.0f} s")
+    print(headline(res))
+    _print_paths(paths)
+    return EXIT_FAILED_RUN if sweep.failed else 0
 
 
 def config_from_args(args) -> Config:

@@ -1,0 +1,473 @@
+"""The force-law decomposition of Katsuragi & Durian (2007) on recorded drops.
+
+Works on recorded trajectories only (numpy and scipy; no pymunk), so it can be
+pointed at runs made elsewhere. The recipe (the paper, Fig. 3):
+
+1. at fixed depths z_i, take a + g and v of every drop passing through z_i;
+2. fit a + g = F_i/m + v^2/d1 jointly, one d1 for all depths, and each depth
+   on its own to see whether d1 drifts;
+3. with that d1, F(z)/m = a + g - v^2/d1 along every trajectory should collapse
+   onto one curve of depth alone: fit k|z| and the d = (d0^2 H)^(1/3) form;
+4. check what follows: t_stop(v0), the jump in a at stoppage against final
+   depth, d(H) and d(v0), and the final depth the fitted law predicts.
+
+Uncertainties come from a bootstrap over drops (runs resampled with replacement).
+
+>>> from bed2d.analysis import AnalysisOptions
+>>> AnalysisOptions().depths_in_diameters
+(0.0, 0.25, 0.5, 0.75, 1.0)
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.optimize import curve_fit
+
+from . import forcelaw
+from .spec import G
+
+PAPER_3D = {
+    "source": "Katsuragi & Durian, Nature Physics 3, 420 (2007): 1-inch steel sphere into glass beads",
+    "D_b": 0.0254, "m": 0.0692, "d1": 0.087, "d1_err": 0.007, "k_over_m": 1040.0, "k_over_m_err": 10.0,
+    "rho_g": 1520.0, "mu": 0.45, "packing_fraction": 0.59,
+    "drag_coefficient_C": 0.8,   # m/d1 = C rho_g D_b^2
+    "friction_coefficient_kappa": 20.0,  # k = kappa mu rho_g g D_b^2
+}
+
+
+@dataclass(frozen=True)
+class AnalysisOptions:
+    """How the analysis reads the drops.
+
+    depths_in_diameters: fixed depths |z_i| / D_b (the paper: 0-4 cm, i.e. 0-1.6 D_b).
+    band_in_diameters: half-width of each depth band / D_b (the paper: 0.1 cm = 0.04 D_b).
+    acceleration: "kinematic" (dv/dt per step) or "contact" (contact force / m - g).
+    min_runs_per_depth: a depth is fitted only if this many drops pass through it.
+    """
+
+    depths_in_diameters: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    band_in_diameters: float = 0.05
+    acceleration: str = "kinematic"
+    min_runs_per_depth: int = 4
+    n_bootstrap: int = 300
+    seed: int = 0
+    collapse_bins: int = 24
+
+    def __post_init__(self):
+        if self.acceleration not in ("kinematic", "contact"):
+            raise ValueError(f"acceleration = {self.acceleration!r}: must be 'kinematic' or 'contact'")
+        if self.band_in_diameters <= 0:
+            raise ValueError(f"band_in_diameters = {self.band_in_diameters!r}: must be > 0")
+        if len(self.depths_in_diameters) < 2:
+            raise ValueError("depths_in_diameters: need at least 2 depths for a joint fit")
+
+
+@dataclass(frozen=True)
+class DropData:
+    """What the analysis needs of one drop (SI units, the paper's sign conventions)."""
+
+    t: np.ndarray
+    z: np.ndarray
+    v: np.ndarray
+    a: np.ndarray          # instantaneous acceleration (the chosen kind)
+    a_smooth: np.ndarray   # smoothed acceleration
+    diameter: float
+    height: float
+    impact_speed: float
+    final_depth: float
+    stop_time: float
+    accel_jump: float
+    seed: int
+    label: str = ""
+
+    @property
+    def moving(self) -> np.ndarray:
+        """Samples between first contact and stoppage while the projectile goes down."""
+        return (self.t >= 0) & (self.t <= self.stop_time) & (self.v < 0)
+
+
+def drop_data(run, acceleration: str = "kinematic") -> DropData:
+    """DropData from a :class:`bed2d.record.Run` (its trajectory and summary)."""
+    traj, s = run.trajectory, run.summary
+    if acceleration == "contact":
+        a = traj.f_contact / traj.mass - G
+        a_smooth = _smooth_like(a, traj)
+    else:
+        a, a_smooth = traj.a, traj.a_smooth
+    return DropData(t=traj.t, z=traj.z, v=traj.v, a=a, a_smooth=a_smooth, diameter=traj.diameter,
+                    height=traj.height, impact_speed=s.impact_speed, final_depth=s.final_depth,
+                    stop_time=s.stop_time, accel_jump=s.accel_jump, seed=run.config.bed.seed,
+                    label=f"h={traj.height:g} seed={run.config.bed.seed} x={run.config.projectile.x_offset:g}")
+
+
+def _smooth_like(a: np.ndarray, traj) -> np.ndarray:
+    """Smooth a sampled acceleration over the trajectory's smoothing window (running mean)."""
+    n = max(1, int(round(traj.smoothing_time / traj.dt)))
+    kernel = np.ones(n) / n
+    return np.convolve(a, kernel, mode="same")
+
+
+# --- fixed depths -----------------------------------------------------------
+
+@dataclass(frozen=True)
+class DepthPoints:
+    """One point per (drop, depth): mean v, v^2 and a + g within the depth's band."""
+
+    run: np.ndarray      # index of the drop
+    depth: np.ndarray    # index of the depth
+    v: np.ndarray        # [m/s]
+    v2: np.ndarray       # [m^2/s^2]
+    a_plus_g: np.ndarray  # [m/s^2]
+
+    def subset(self, mask: np.ndarray) -> "DepthPoints":
+        return DepthPoints(*(getattr(self, f)[mask] for f in ("run", "depth", "v", "v2", "a_plus_g")))
+
+
+def depth_points(drops: list[DropData], depths: np.ndarray, band: float) -> DepthPoints:
+    rows = []
+    for r, d in enumerate(drops):
+        moving = d.moving
+        for i, z_i in enumerate(depths):
+            sel = moving & (np.abs(d.z - z_i) <= band)
+            if sel.sum() >= 2:
+                rows.append((r, i, d.v[sel].mean(), (d.v[sel] ** 2).mean(), d.a[sel].mean() + G))
+    arr = np.array(rows, dtype=float).reshape(-1, 5)
+    return DepthPoints(arr[:, 0].astype(int), arr[:, 1].astype(int), arr[:, 2], arr[:, 3], arr[:, 4])
+
+
+def joint_fit(points: DepthPoints, n_depths: int) -> dict:
+    """Least squares of a + g = F_i/m + c v^2 with one c = 1/d1 for all depths."""
+    x = np.zeros((len(points.v2), n_depths + 1))
+    x[np.arange(len(points.v2)), points.depth] = 1.0
+    x[:, -1] = points.v2
+    used = x[:, :-1].any(axis=0)
+    x = x[:, np.append(used, True)]
+    coef, *_ = np.linalg.lstsq(x, points.a_plus_g, rcond=None)
+    resid = points.a_plus_g - x @ coef
+    dof = max(1, len(resid) - x.shape[1])
+    cov = np.linalg.pinv(x.T @ x) * (resid @ resid) / dof
+    forces = np.full(n_depths, np.nan)
+    forces_se = np.full(n_depths, np.nan)
+    forces[used], forces_se[used] = coef[:-1], np.sqrt(np.diag(cov))[:-1]
+    total = np.sum((points.a_plus_g - points.a_plus_g.mean()) ** 2)
+    return {"c": float(coef[-1]), "c_se": float(math.sqrt(cov[-1, -1])), "F_over_m": forces,
+            "F_over_m_se": forces_se, "rms_residual": float(np.sqrt(np.mean(resid**2))),
+            "r2": float(1 - resid @ resid / total) if total > 0 else float("nan"), "n_points": len(resid)}
+
+
+def per_depth_fits(points: DepthPoints, n_depths: int) -> list[dict]:
+    """a + g = F_i/m + c_i v^2 at each depth on its own (NaN where fewer than 3 points)."""
+    out = []
+    for i in range(n_depths):
+        sel = points.depth == i
+        if sel.sum() < 3 or np.ptp(points.v2[sel]) == 0:
+            out.append({"c": float("nan"), "c_se": float("nan"), "F_over_m": float("nan"), "n_points": int(sel.sum())})
+            continue
+        coef, cov = np.polyfit(points.v2[sel], points.a_plus_g[sel], 1, cov=True) if sel.sum() > 3 else (
+            np.polyfit(points.v2[sel], points.a_plus_g[sel], 1), np.full((2, 2), np.nan))
+        out.append({"c": float(coef[0]), "c_se": float(math.sqrt(cov[0, 0])) if np.isfinite(cov[0, 0]) else float("nan"),
+                    "F_over_m": float(coef[1]), "n_points": int(sel.sum())})
+    return out
+
+
+# --- friction collapse ---------------------------------------------------------
+
+def collapse_samples(drops: list[DropData], c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(depth s = -z, F/m = a_smooth + g - c v^2, drop index) along every moving trajectory."""
+    s, f, r = [], [], []
+    for i, d in enumerate(drops):
+        m = d.moving
+        s.append(-d.z[m])
+        f.append(d.a_smooth[m] + G - c * d.v[m] ** 2)
+        r.append(np.full(m.sum(), i))
+    return np.concatenate(s), np.concatenate(f), np.concatenate(r)
+
+
+def fit_linear_friction(s: np.ndarray, f: np.ndarray) -> float:
+    """k/m of F/m = (k/m) s, least squares through the origin [1/s^2]."""
+    return float(np.sum(s * f) / np.sum(s * s)) if np.sum(s * s) > 0 else float("nan")
+
+
+def fit_friction_form(s: np.ndarray, f: np.ndarray, d1: float, guess: float) -> float:
+    """d0 of F/(m g) = 1 + [3 (z/d0)^2 - 1] exp(-2|z|/d1), with d1 held fixed [m]."""
+    if not (math.isfinite(d1) and d1 > 0):
+        return float("nan")
+    try:
+        lo, hi = 1e-3 * guess, 1e2 * guess
+        (d0,), _ = curve_fit(lambda x, d0: forcelaw.friction_form(x, d0, d1), s, f, p0=[guess], bounds=(lo, hi))
+        # at a bound, the form cannot describe the data: no value rather than a meaningless one
+        return float(d0) if lo * 1.01 < d0 < hi * 0.99 else float("nan")
+    except (RuntimeError, ValueError):
+        return float("nan")
+
+
+def binned_collapse(s, f, r, edges) -> dict:
+    """Mean F/m per depth bin, and the spread between drops (std of per-drop bin means)."""
+    mean, spread, n_drops = [], [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sel = (s >= lo) & (s < hi)
+        per_drop = [f[sel & (r == i)].mean() for i in np.unique(r[sel])]
+        mean.append(float(np.mean(f[sel])) if sel.any() else float("nan"))
+        spread.append(float(np.std(per_drop)) if len(per_drop) > 1 else float("nan"))
+        n_drops.append(len(per_drop))
+    return {"depth": ((edges[:-1] + edges[1:]) / 2).tolist(), "F_over_m": mean,
+            "spread_between_drops": spread, "n_drops": n_drops}
+
+
+# --- what follows from the law ------------------------------------------------
+
+def line_fit(x, y) -> dict:
+    """y = intercept + slope x with R^2."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3:
+        return {"slope": float("nan"), "intercept": float("nan"), "r2": float("nan"), "n": int(ok.sum())}
+    slope, intercept = np.polyfit(x[ok], y[ok], 1)
+    resid = y[ok] - (intercept + slope * x[ok])
+    total = np.sum((y[ok] - y[ok].mean()) ** 2)
+    return {"slope": float(slope), "intercept": float(intercept),
+            "r2": float(1 - resid @ resid / total) if total > 0 else float("nan"), "n": int(ok.sum())}
+
+
+def cube_root_fit(total_drop, depth) -> dict:
+    """d = (d0^2 H)^(1/3), H = h + d (the paper, Fig. 2a; Uehara et al. 2003)."""
+    H, d = np.asarray(total_drop, float), np.asarray(depth, float)
+    ok = np.isfinite(H) & np.isfinite(d) & (H > 0)
+    if ok.sum() < 2:
+        return {"d0": float("nan"), "r2": float("nan")}
+    d0 = float(np.sqrt(np.exp(np.mean(3 * np.log(d[ok]) - np.log(H[ok])))))  # log-space least squares
+    (d0,), _ = curve_fit(lambda h, d0: (d0**2 * h) ** (1 / 3), H[ok], d[ok], p0=[d0])
+    resid = d[ok] - (d0**2 * H[ok]) ** (1 / 3)
+    total = np.sum((d[ok] - d[ok].mean()) ** 2)
+    return {"d0": float(d0), "r2": float(1 - resid @ resid / total) if total > 0 else float("nan")}
+
+
+def stop_time_plateau(v0, t_stop) -> dict:
+    """Mean and relative spread of t_stop over the faster half of the moving impacts."""
+    v0, t_stop = np.asarray(v0, float), np.asarray(t_stop, float)
+    ok = np.isfinite(t_stop) & (v0 > 0)
+    if ok.sum() < 2:
+        return {"fast_mean": float("nan"), "fast_rel_spread": float("nan"), "slowest": float("nan"),
+                "fastest": float("nan")}
+    v, t = v0[ok], t_stop[ok]
+    fast = v >= np.median(v)
+    return {"fast_mean": float(t[fast].mean()), "fast_rel_spread": float(t[fast].std() / t[fast].mean()),
+            "slowest": float(t[np.argmin(v)]), "fastest": float(t[np.argmax(v)]),
+            "v0_fast_threshold": float(np.median(v))}
+
+
+# --- the whole analysis ---------------------------------------------------------
+
+@dataclass
+class ForceLawResult:
+    """Everything the analysis finds. Plain data: see :meth:`to_json` for names and units."""
+
+    options: AnalysisOptions
+    diameter: float
+    depths: np.ndarray
+    points: DepthPoints
+    joint: dict
+    per_depth: list[dict]
+    bootstrap: dict
+    collapse: dict
+    laws: dict
+    drops: list[DropData] = field(repr=False)
+    bed: dict = field(default_factory=dict)
+    mass: float = float("nan")
+
+    @property
+    def drag_length(self) -> float:
+        """d1 [m] from the joint fit (inf if the v^2 coefficient is not positive)."""
+        c = self.joint["c"]
+        return 1 / c if c > 0 else float("inf")
+
+    @property
+    def k_over_m(self) -> float:
+        """k/m of the linear friction F = k|z| [1/s^2]."""
+        return self.collapse["k_over_m"]
+
+    def to_json(self) -> dict:
+        return to_json(self)
+
+
+def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = None) -> ForceLawResult:
+    """The force-law decomposition of ``runs`` (:class:`bed2d.record.Run` objects, or DropData)."""
+    opts = options or AnalysisOptions()
+    drops = [r if isinstance(r, DropData) else drop_data(r, opts.acceleration) for r in runs]
+    drops = [d for d in drops if math.isfinite(d.stop_time)]
+    if len(drops) < 3:
+        raise ValueError(f"analysis needs at least 3 drops that came to rest, got {len(drops)}")
+    diameter = drops[0].diameter
+    depths = -np.asarray(opts.depths_in_diameters) * diameter
+    band = opts.band_in_diameters * diameter
+    points = depth_points(drops, depths, band)
+    counts = np.bincount(points.depth, minlength=len(depths))
+    keep = counts >= opts.min_runs_per_depth
+    points = points.subset(keep[points.depth])
+    if keep.sum() < 2:
+        raise ValueError("fewer than 2 fixed depths are reached by enough drops: "
+                         f"counts per depth {counts.tolist()}, need {opts.min_runs_per_depth}")
+    n_depths = len(depths)
+    joint = joint_fit(points, n_depths)
+    per_depth = per_depth_fits(points, n_depths)
+    collapse = friction_collapse(drops, joint["c"], diameter, opts)
+    boot = bootstrap(drops, points, n_depths, opts)
+    laws = consequences(drops, collapse["k_over_m"], 1 / joint["c"] if joint["c"] > 0 else float("inf"))
+    return ForceLawResult(options=opts, diameter=diameter, depths=depths, points=points, joint=joint,
+                          per_depth=per_depth, bootstrap=boot, collapse=collapse, laws=laws, drops=drops,
+                          bed=bed or {})
+
+
+def friction_collapse(drops, c, diameter, opts) -> dict:
+    s, f, r = collapse_samples(drops, c)
+    k_m = fit_linear_friction(s, f)
+    d1 = 1 / c if c > 0 else float("nan")
+    d0 = fit_friction_form(s, f, d1, guess=0.5 * diameter)
+    edges = np.linspace(0, s.max(), opts.collapse_bins + 1)
+    binned = binned_collapse(s, f, r, edges)
+    rms_lin = float(np.sqrt(np.mean((f - k_m * s) ** 2)))
+    rms_form = float(np.sqrt(np.mean((f - forcelaw.friction_form(s, d0, d1)) ** 2))) if math.isfinite(d0) else float("nan")
+    mean, spread = np.array(binned["F_over_m"]), np.array(binned["spread_between_drops"])
+    ok = np.isfinite(mean) & np.isfinite(spread) & (np.abs(mean) > 0)
+    return {"k_over_m": k_m, "d0": d0, "rms_residual_linear": rms_lin, "rms_residual_form": rms_form,
+            "binned": binned, "scatter_between_drops": float(np.median(spread[ok] / np.abs(mean[ok]))) if ok.any() else float("nan"),
+            "n_samples": int(len(s))}
+
+
+def bootstrap(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) -> dict:
+    """Resample drops with replacement; refit d1, each F_i, each per-depth c_i and k/m."""
+    rng = np.random.default_rng(opts.seed)
+    n = len(drops)
+    samples = {"c": [], "F_over_m": [], "per_depth_c": [], "k_over_m": []}
+    per_run_collapse = [collapse_samples([d], 0.0) for d in drops]  # s, a+g, _ with c = 0
+    v2 = [d.v[d.moving] ** 2 for d in drops]
+    for _ in range(opts.n_bootstrap):
+        pick = rng.integers(0, n, n)
+        idx = np.concatenate([np.nonzero(points.run == p)[0] for p in pick])
+        sub = points.subset(idx) if len(idx) else None
+        if sub is None or len(np.unique(sub.depth)) < 2:
+            continue
+        fit = joint_fit(sub, n_depths)
+        samples["c"].append(fit["c"])
+        samples["F_over_m"].append(fit["F_over_m"])
+        samples["per_depth_c"].append([p["c"] for p in per_depth_fits(sub, n_depths)])
+        s = np.concatenate([per_run_collapse[p][0] for p in pick])
+        f = np.concatenate([per_run_collapse[p][1] - fit["c"] * v2[p] for p in pick])
+        samples["k_over_m"].append(fit_linear_friction(s, f))
+    out = {}
+    for key, vals in samples.items():
+        arr = np.array(vals, dtype=float)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
+            out[key] = {"std": np.nanstd(arr, axis=0).tolist(),
+                        "ci68": np.nanpercentile(arr, [16, 84], axis=0).tolist(),
+                        "ci95": np.nanpercentile(arr, [2.5, 97.5], axis=0).tolist()}
+    out["n_resamples"] = len(samples["c"])
+    return out
+
+
+def consequences(drops, k_over_m: float, d1: float) -> dict:
+    """Stop time, acceleration jump, scaling of the final depth, and the law's predicted depths."""
+    v0 = np.array([d.impact_speed for d in drops])
+    depth = np.array([d.final_depth for d in drops])
+    t_stop = np.array([d.stop_time for d in drops])
+    jump = np.array([d.accel_jump for d in drops])
+    h = np.array([d.height for d in drops])
+    predicted = np.array([forcelaw.final_depth(v, k_over_m, d1) if math.isfinite(d1) else float("nan")
+                          for v in v0])
+    rel = (depth - predicted) / depth
+    return {
+        "stop_time": stop_time_plateau(v0, t_stop),
+        "accel_jump_vs_depth": line_fit(depth, jump),
+        "depth_vs_total_drop": cube_root_fit(h + depth, depth),
+        "depth_vs_speed": line_fit(v0, depth),
+        "predicted_final_depth": predicted.tolist(),
+        "predicted_depth_rel_error_rms": float(np.sqrt(np.nanmean(rel**2))) if np.isfinite(rel).any() else float("nan"),
+        "per_drop": {"impact_speed": v0.tolist(), "final_depth": depth.tolist(), "stop_time": t_stop.tolist(),
+                     "accel_jump": jump.tolist(), "height": h.tolist(), "total_drop": (h + depth).tolist(),
+                     "seed": [d.seed for d in drops]},
+    }
+
+
+def to_json(res: ForceLawResult) -> dict:
+    """forcelaw.json: every number with its unit, and in dimensionless form (D_b, g, T_c = sqrt(D_b/g))."""
+    D, boot = res.diameter, res.bootstrap
+    c, tc = res.joint["c"], math.sqrt(res.diameter / G)
+    inv = lambda ci: [1 / x if x > 0 else float("inf") for x in ci[::-1]]
+    d1 = res.drag_length
+    k_m = res.k_over_m
+    per_depth = []
+    for i, (z, p) in enumerate(zip(res.depths, res.per_depth)):
+        per_depth.append({
+            "depth": float(z), "depth/D_b": float(z / D),
+            "n_drops": int(np.sum(res.points.depth == i)),
+            "F_over_m": float(res.joint["F_over_m"][i]), "F_over_m_ci68": [b[i] for b in boot["F_over_m"]["ci68"]],
+            "F_over_mg": float(res.joint["F_over_m"][i] / G),
+            "d1_alone": 1 / p["c"] if p["c"] > 0 else (float("inf") if math.isfinite(p["c"]) else float("nan")),
+            "c_alone": p["c"], "c_alone_se": p["c_se"],
+            "c_alone_ci68": [b[i] for b in boot["per_depth_c"]["ci68"]] if boot["per_depth_c"]["ci68"] else None,
+        })
+    laws = res.laws
+    out = {
+        "units": {"length": "m", "time": "s", "acceleration": "m/s^2", "c": "1/m", "k_over_m": "1/s^2"},
+        "projectile_diameter": D, "g": G, "T_c": tc, "V_c": math.sqrt(G * D),
+        "options": asdict(res.options),
+        "n_drops": len(res.drops), "seeds": sorted({d.seed for d in res.drops}),
+        "drag": {
+            "c": c, "c_se": res.joint["c_se"], "c_ci68": boot["c"]["ci68"], "c_ci95": boot["c"]["ci95"],
+            "d1": d1, "d1_ci68": inv(boot["c"]["ci68"]), "d1_ci95": inv(boot["c"]["ci95"]),
+            "d1/D_b": d1 / D, "d1/D_b_ci68": [x / D for x in inv(boot["c"]["ci68"])],
+            "joint_fit_r2": res.joint["r2"], "joint_fit_rms_residual": res.joint["rms_residual"],
+            "n_points": res.joint["n_points"],
+        },
+        "fixed_depths": per_depth,
+        "friction": {
+            "k_over_m": k_m, "k_over_m_ci68": boot["k_over_m"]["ci68"], "k_over_m_ci95": boot["k_over_m"]["ci95"],
+            "(k/m)/(g/D_b)": k_m * D / G, "(k/m)/(g/D_b)_ci68": [x * D / G for x in boot["k_over_m"]["ci68"]],
+            "form_d0": res.collapse["d0"], "form_d0/D_b": res.collapse["d0"] / D,
+            "rms_residual_linear": res.collapse["rms_residual_linear"],
+            "rms_residual_form": res.collapse["rms_residual_form"],
+            "scatter_between_drops": res.collapse["scatter_between_drops"],
+        },
+        "stop_time": {**laws["stop_time"],
+                      "fast_mean/T_c": laws["stop_time"]["fast_mean"] / tc},
+        "accel_jump_vs_depth": {**laws["accel_jump_vs_depth"],
+                                "expected_slope_k_over_m": k_m, "expected_intercept": -G},
+        "depth_vs_total_drop": {**laws["depth_vs_total_drop"],
+                                "d0/D_b": laws["depth_vs_total_drop"]["d0"] / D},
+        "depth_vs_speed": {**laws["depth_vs_speed"], "d0/D_b": laws["depth_vs_speed"]["intercept"] / D,
+                           "alpha/T_c": laws["depth_vs_speed"]["slope"] / tc},
+        "predicted_depth_rel_error_rms": laws["predicted_depth_rel_error_rms"],
+        "bootstrap_resamples": boot["n_resamples"],
+        "per_drop": {**laws["per_drop"], "predicted_final_depth": laws["predicted_final_depth"]},
+        "bed": res.bed,
+        "paper_3d": {**PAPER_3D, "d1/D_b": PAPER_3D["d1"] / PAPER_3D["D_b"],
+                     "(k/m)/(g/D_b)": PAPER_3D["k_over_m"] * PAPER_3D["D_b"] / G},
+    }
+    out["two_d_coefficients"] = two_d_coefficients(res)
+    return out
+
+
+def two_d_coefficients(res: ForceLawResult) -> dict:
+    """C and kappa of the 2D forms m v^2/d1 = C rho_A D_b v^2 and k = kappa mu rho_A g D_b.
+
+    Needs the bed's area fraction, grain and projectile densities and friction
+    (taken from ``res.bed``, filled by the caller from the runs' configuration).
+    """
+    b = res.bed
+    need = ("area_fraction", "grain_density", "projectile_density", "friction")
+    if not all(k in b and b[k] is not None for k in need):
+        return {}
+    rho_a = b["area_fraction"] * b["grain_density"]  # per unit thickness, like the masses
+    mass_per_thickness = b["projectile_density"] * math.pi * res.diameter**2 / 4
+    d1 = res.drag_length
+    return {
+        "C": mass_per_thickness / (d1 * rho_a * res.diameter) if math.isfinite(d1) else float("nan"),
+        "kappa": res.k_over_m * mass_per_thickness / (b["friction"] * rho_a * G * res.diameter)
+        if b["friction"] > 0 else float("nan"),
+        "note": "2D analogues of the paper's m/d1 = 0.8 rho_g D_b^2 and k = 20 mu rho_g g D_b^2",
+    }
