@@ -26,7 +26,7 @@ from .progress import Progress
 from .record import Run
 from .spec import G, Config
 from .trajectory import Trajectory
-from .world import BodyReader, add_grains, add_projectile, make_space, projectile_mass
+from .world import PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, make_space, projectile_mass
 
 START_GAP_FRACTION = 0.05
 """The projectile starts at least this fraction of the smallest grain diameter above the surface."""
@@ -102,10 +102,14 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     rows = []
     impulse = [0.0, 0.0]
 
-    def add_impulse(arbiter: pymunk.Arbiter) -> None:
-        j = arbiter.total_impulse  # on the body whose arbiters are iterated: shapes[0] is the projectile's
+    def add_impulse(arbiter: pymunk.Arbiter, space, data) -> None:
+        # post_solve sees every contact of the step, also one that ends within it (each_arbiter
+        # after the step can miss those); shapes[0] is the projectile's, total_impulse acts on it.
+        j = arbiter.total_impulse
         impulse[0] += j.x
         impulse[1] += j.y
+
+    space.on_collision(PROJECTILE_COLLISION_TYPE, None, post_solve=add_impulse)
 
     step_contact = None
     rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
@@ -115,9 +119,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     n = 0
     for n in range(1, n_max + 1):
         v_before = body.velocity.y
-        space.step(dt)
         impulse[0] = impulse[1] = 0.0
-        body.each_arbiter(add_impulse)
+        space.step(dt)
         if step_contact is None and (impulse[0] or impulse[1]):
             step_contact = n
         pos, vel = body.position, body.velocity

@@ -13,7 +13,7 @@ the field, the value and the rule.
 >>> with_overrides(cfg, ["bed.friction=-1"])
 Traceback (most recent call last):
 ...
-bed2d.spec.ConfigError: bed.friction = -1: must be >= 0
+bed2d.spec.ConfigError: bed.friction = -1.0: must be in [0, 2]
 """
 
 from __future__ import annotations

@@ -105,8 +105,13 @@ def add_projectile(space: pymunk.Space, bed: BedSpec, projectile: ProjectileSpec
     shape = pymunk.Circle(body, r)
     shape.friction = partner_friction(bed, projectile.friction)
     shape.elasticity = math.sqrt(bed.restitution)
+    shape.collision_type = PROJECTILE_COLLISION_TYPE
     space.add(body, shape)
     return body
+
+
+PROJECTILE_COLLISION_TYPE = 1
+"""Collision type of the projectile's shape, to collect its contact impulses in a post-solve callback."""
 
 
 def projectile_mass(bed: BedSpec, projectile: ProjectileSpec) -> float:

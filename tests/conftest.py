@@ -1,0 +1,39 @@
+"""Shared fixtures: a tiny bed (about 120 grains) that settles in a few seconds, cached per test session."""
+
+import pytest
+
+from bed2d.spec import Config
+
+
+def tiny_config(**sections) -> Config:
+    """A small, fast configuration: 4 mm grains in a 6 cm box, a 1.2 cm projectile."""
+    base = Config().replace(
+        bed={"grain_diameter": 0.004, "width": 0.06, "fill_depth": 0.03, "max_settle_time": 1.5},
+        projectile={"diameter": 0.012},
+        drop={"max_time": 0.4},
+    )
+    return base.replace(**sections) if sections else base
+
+
+@pytest.fixture(scope="session")
+def cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("bedcache")
+
+
+@pytest.fixture(scope="session")
+def tiny():
+    return tiny_config()
+
+
+@pytest.fixture(scope="session")
+def tiny_bed(tiny, cache_dir):
+    from bed2d.cache import get_bed
+    bed, _ = get_bed(tiny.bed, tiny.solver, cache_dir=cache_dir)
+    return bed
+
+
+@pytest.fixture(scope="session")
+def tiny_runs(tiny, tiny_bed):
+    """Drops from 0, 0.05 and 0.3 m on the tiny bed."""
+    from bed2d.drop import drop
+    return {h: drop(tiny_bed, tiny.replace(drop={"height": h})) for h in (0.0, 0.05, 0.3)}

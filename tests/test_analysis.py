@@ -1,0 +1,115 @@
+"""The analysis on synthetic drops integrated from the force law with known k and d1, plus noise."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bed2d import forcelaw
+from bed2d.analysis import AnalysisOptions, DropData, analyze
+from bed2d.trajectory import Trajectory, summarize
+
+D_B = 0.016
+K_OVER_M = 500.0   # 1/s^2
+D1 = 0.03          # m
+NOISE = 40.0       # m/s^2 per step: collisional noise on a, like the simulation's raw a
+
+
+def synthetic_drops(k_over_m=K_OVER_M, d1=D1, noise=NOISE, seeds=(0, 1), n_speeds=10, dt=1e-4):
+    drops = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        for v0 in np.linspace(0.0, 2.6, n_speeds):
+            law = forcelaw.integrate(v0, k_over_m, d1, dt)
+            moving = law["t"] < law["t_stop"]
+            a = law["a"] + np.where(moving, rng.normal(0, noise, len(law["t"])), 0.0)
+            traj = Trajectory(t=law["t"], z=law["z"], v=law["v"], a=a, f_contact=np.zeros_like(a),
+                              x=np.zeros_like(a), mass=1.0, diameter=D_B, height=v0**2 / (2 * 9.81),
+                              rest_speed=0.02, smoothing_time=0.004)
+            s = summarize(traj)
+            drops.append(DropData(t=traj.t, z=traj.z, v=traj.v, a=traj.a, a_smooth=traj.a_smooth, diameter=D_B,
+                                  height=traj.height, impact_speed=v0, final_depth=s.final_depth,
+                                  stop_time=s.stop_time, accel_jump=s.accel_jump, seed=seed))
+    return drops
+
+
+@pytest.fixture(scope="module")
+def result():
+    return analyze(synthetic_drops(), AnalysisOptions(n_bootstrap=100))
+
+
+def test_final_depth_solution_matches_integration():
+    for v0 in (0.0, 1.0, 3.0):
+        law = forcelaw.integrate(v0, K_OVER_M, D1, 1e-5)
+        assert math.isclose(law["final_depth"], forcelaw.final_depth(v0, K_OVER_M, D1), rel_tol=1e-4)
+
+
+def test_recovers_d1_and_k(result):
+    assert abs(result.drag_length / D1 - 1) < 0.05, result.drag_length
+    assert abs(result.k_over_m / K_OVER_M - 1) < 0.05, result.k_over_m
+    lo, hi = result.to_json()["drag"]["d1_ci95"]
+    assert lo < D1 < hi
+    lo, hi = result.to_json()["friction"]["k_over_m_ci95"]
+    assert lo < K_OVER_M < hi
+
+
+def test_per_depth_fits_agree(result):
+    for p in result.to_json()["fixed_depths"]:
+        assert p["n_drops"] >= 4
+        assert abs(p["c_alone"] * D1 - 1) < 0.15, p
+
+
+def test_consequences(result):
+    j = result.to_json()
+    # Delta a = -g + (k/m) d (the paper), exact for the law
+    assert abs(j["accel_jump_vs_depth"]["slope"] / K_OVER_M - 1) < 0.1
+    assert abs(j["accel_jump_vs_depth"]["intercept"] + 9.81) < 2.0
+    assert j["predicted_depth_rel_error_rms"] < 0.02
+    assert j["depth_vs_speed"]["r2"] > 0.95
+    assert j["stop_time"]["slowest"] > j["stop_time"]["fast_mean"]
+
+
+def test_wrong_law_is_not_recovered_as_right():
+    # a law whose drag depends on depth: the per-depth fits must show the drift
+    drops = []
+    for d1 in (0.015, 0.06):  # shallow-strong drag for one family, weak for the other
+        drops += synthetic_drops(d1=d1, seeds=(int(d1 * 1000),), n_speeds=6)
+    res = analyze(drops, AnalysisOptions(n_bootstrap=20))
+    c = [p["c"] for p in res.per_depth if math.isfinite(p["c"])]
+    assert max(c) / min(c) > 1.2 or res.joint["r2"] < 0.99
+
+
+def test_needs_enough_drops():
+    with pytest.raises(ValueError, match="at least 3 drops"):
+        analyze(synthetic_drops(seeds=(0,), n_speeds=2))
+
+
+def test_analysis_does_not_import_pymunk():
+    code = ("import sys, bed2d.analysis, bed2d.report, bed2d.figures, bed2d.record; "
+            "print('pymunk' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
+@pytest.mark.slow
+def test_analysis_of_real_drops(tmp_path, cache_dir):
+    """A small real set of drops on the tiny bed runs through the whole pipeline."""
+    from bed2d.report import reproduce
+    from conftest import tiny_config
+    sweep, res, paths = reproduce(tiny_config(), tmp_path, seeds=(1, 2), n_heights=6, max_speed_over_vc=6,
+                                  workers=2, cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50))
+    assert not sweep.failed and len(sweep.runs) == 12
+    j = res.to_json()
+    assert math.isfinite(j["drag"]["c"]) and len(j["drag"]["c_ci68"]) == 2
+    assert math.isfinite(j["friction"]["k_over_m"])
+    for name in ("forcelaw.json", "summary.md", "figure1.png", "figure2.png", "figure3.png"):
+        assert paths[name].stat().st_size > 0
+    for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
+        assert (tmp_path / csv_name).exists()
+    # a second run computes nothing and gives the same numbers
+    again, res2, _ = reproduce(tiny_config(), tmp_path, seeds=(1, 2), n_heights=6, max_speed_over_vc=6,
+                               workers=1, cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50))
+    assert again.computed == 0 and again.reused == 12
+    assert res2.joint["c"] == res.joint["c"]

@@ -1,0 +1,57 @@
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+from bed2d.cache import cache_path, get_bed
+from conftest import tiny_config
+
+
+def test_bed_statistics(tiny, tiny_bed):
+    s = tiny_bed.stats
+    assert tiny_bed.settled
+    assert s["n_grains"] == tiny_bed.n_grains > 50
+    assert 0.70 < s["area_fraction"] < 0.90
+    assert abs(s["surface_height"] - tiny.bed.fill_depth) < 0.25 * tiny.bed.fill_depth
+    assert 0 < s["surface_roughness"] < tiny.bed.grain_diameter
+    assert s["max_grain_speed"] < tiny.bed.settle_speed
+    assert (tiny_bed.position[:, 0] > 0).all() and (tiny_bed.position[:, 0] < tiny.bed.width).all()
+    d = 2 * tiny_bed.radius
+    assert d.min() >= tiny.bed.grain_diameter * 0.8 - 1e-12 and d.max() <= tiny.bed.grain_diameter * 1.2 + 1e-12
+
+
+def test_second_use_is_served_from_cache(tiny, tiny_bed, cache_dir):
+    start = time.perf_counter()
+    bed, source = get_bed(tiny.bed, tiny.solver, cache_dir=cache_dir)
+    assert source == "cache"
+    assert time.perf_counter() - start < 1.0
+    np.testing.assert_array_equal(bed.position, tiny_bed.position)
+    np.testing.assert_array_equal(bed.radius, tiny_bed.radius)
+
+
+@pytest.mark.parametrize("damage", ["garbage", "truncate", "stale"])
+def test_bad_cache_entry_is_rebuilt_with_a_warning(tmp_path, tiny, tiny_bed, cache_dir, damage):
+    path = cache_path(tiny.bed, tiny.solver, cache_dir)
+    target = cache_path(tiny.bed, tiny.solver, tmp_path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if damage == "garbage":
+        target.write_bytes(b"not a bed")
+    elif damage == "truncate":
+        target.write_bytes(path.read_bytes()[:200])
+    else:  # an entry of another spec under this spec's name
+        other = tiny_config(bed={"seed": 99}).bed
+        get_bed(other, tiny.solver, cache_dir=tmp_path / "o")
+        target.write_bytes(cache_path(other, tiny.solver, tmp_path / "o").read_bytes())
+    with pytest.warns(UserWarning, match="rebuilding"):
+        bed, source = get_bed(tiny.bed, tiny.solver, cache_dir=tmp_path)
+    assert source == "built"
+    np.testing.assert_array_equal(bed.position, tiny_bed.position)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert get_bed(tiny.bed, tiny.solver, cache_dir=tmp_path)[1] == "cache"
+
+
+def test_another_seed_is_another_bed(tiny, tiny_bed, cache_dir):
+    other, _ = get_bed(tiny_config(bed={"seed": 2}).bed, tiny.solver, cache_dir=cache_dir)
+    assert other.n_grains != tiny_bed.n_grains or not np.array_equal(other.radius, tiny_bed.radius)

@@ -1,0 +1,103 @@
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bed2d.drop import drop
+from bed2d.record import Run
+from bed2d.spec import G
+from bed2d.trajectory import COLUMNS
+
+
+def test_derived_values(tiny_runs, tiny):
+    run = tiny_runs[0.05]
+    s = run.summary
+    assert run.ok
+    assert math.isclose(s.impact_speed, math.sqrt(2 * G * 0.05))
+    assert abs(s.measured_impact_speed - s.impact_speed) < 0.01 * s.impact_speed
+    assert 0 < s.final_depth < tiny.bed.fill_depth
+    assert 0 < s.stop_time < run.trajectory.t[-1]
+    assert s.peak_decel > G
+    assert math.isfinite(s.accel_jump)
+    traj = run.trajectory
+    # t = 0 at first contact: no contact force before, some right after
+    assert np.all(traj.f_contact[traj.t < 0] == 0)
+    assert np.any(traj.f_contact[(traj.t >= 0) & (traj.t < 5e-4)] > 0)
+    assert abs(traj.z[np.argmin(np.abs(traj.t))]) < 1e-3
+
+
+@pytest.mark.parametrize("height", [0.05, 0.3])
+def test_contact_force_matches_kinematics(tiny_runs, height):
+    # In a sequential-impulse solver the velocity change is gravity plus contact impulses,
+    # so the two measures agree to round-off on nearly every step. On a few steps in a
+    # thousand pymunk reports more impulse than the velocity shows (seen here, not explained).
+    traj = tiny_runs[height].trajectory
+    diff = traj.f_contact / traj.mass - G - traj.a
+    agree = np.abs(diff) < 1e-6 * np.abs(traj.a).max()
+    assert agree.mean() > 0.99, f"only {agree.mean():.1%} of steps agree"
+    # the momentum the two measures give over the whole drop: within 1 % of m v0
+    assert abs(diff.sum() * traj.dt) < 0.01 * max(math.sqrt(2 * G * height), 0.1)
+
+
+def test_final_depth_grows_with_height(tiny_runs):
+    depths = [tiny_runs[h].summary.final_depth for h in (0.0, 0.05, 0.3)]
+    assert depths[0] < depths[1] < depths[2], depths
+
+
+def test_file_round_trip(tiny_runs, tmp_path):
+    run = tiny_runs[0.05]
+    run.save(tmp_path)
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:6] == ["t", "z", "v", "a", "a_smooth", "f_contact"] and tuple(header) == COLUMNS
+    meta = json.loads((tmp_path / "run.json").read_text())
+    for key in ("impact_speed", "final_depth", "stop_time", "accel_jump", "peak_decel", "dimensionless",
+                "config", "units", "seed", "versions", "wall_time"):
+        assert key in meta
+    assert set(meta["dimensionless"]) >= {"final_depth/D_b", "stop_time/T_c", "impact_speed/V_c"}
+    assert meta["versions"]["pymunk"].startswith("7.")
+    back = Run.load(tmp_path)
+    assert back.config == run.config
+    np.testing.assert_allclose(back.trajectory.z, run.trajectory.z, rtol=1e-9)
+    assert math.isclose(back.summary.final_depth, run.summary.final_depth, rel_tol=1e-6)
+
+
+def test_same_seed_same_trajectory(tiny_bed, tiny, tiny_runs):
+    again = drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
+    first = tiny_runs[0.05].trajectory
+    for col in ("t", "z", "v", "a", "f_contact", "x"):
+        np.testing.assert_array_equal(getattr(again.trajectory, col), getattr(first, col))
+
+
+DETERMINISM_SCRIPT = """
+import hashlib, sys
+from bed2d.cache import get_bed
+from bed2d.drop import drop
+sys.path.insert(0, sys.argv[2])
+from conftest import tiny_config
+cfg = tiny_config(drop={"height": 0.05, "max_time": 0.05})
+bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=sys.argv[1])
+t = drop(bed, cfg).trajectory
+print(hashlib.sha256(b"".join(getattr(t, c).tobytes() for c in ("z", "v", "a"))).hexdigest())
+"""
+
+
+def test_identical_across_processes(tmp_path, cache_dir):
+    tests_dir = str(__import__("pathlib").Path(__file__).parent)
+    digests = {subprocess.run([sys.executable, "-c", DETERMINISM_SCRIPT, str(c), tests_dir], check=True,
+                              capture_output=True, text=True).stdout.strip()
+               for c in (cache_dir, tmp_path / "fresh")}  # one from the cache, one freshly settled
+    assert len(digests) == 1, digests
+
+
+def test_failure_is_reported_with_partial_data(tiny_bed, tiny):
+    # far too few iterations and a huge step: the projectile ploughs through the bed
+    from bed2d.bed import Bed
+    from dataclasses import replace
+    bad = tiny.replace(solver={"dt": 2e-3, "iterations": 1}, drop={"height": 2.0})
+    bed = replace(tiny_bed, solver=bad.solver)
+    run = drop(bed, bad)
+    assert run.status.startswith("failed: ")
+    assert len(run.trajectory) > 0

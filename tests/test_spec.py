@@ -1,0 +1,82 @@
+import math
+import tomllib
+
+import pytest
+
+from bed2d.spec import Config, ConfigError, load_config, with_overrides
+
+
+def test_defaults_are_valid_and_documented():
+    cfg = Config()
+    text = cfg.to_toml()
+    assert Config.from_dict(tomllib.loads(text)) == cfg
+    for line in text.splitlines():
+        if "=" in line:
+            assert "#" in line, f"field without a comment: {line}"
+
+
+@pytest.mark.parametrize("override, field", [
+    ("bed.grain_diameter=0", "bed.grain_diameter"),
+    ("bed.grain_diameter=-1", "bed.grain_diameter"),
+    ("bed.grain_density=nan", "bed.grain_density"),
+    ("solver.dt=inf", "solver.dt"),
+    ("solver.iterations=2.5", "solver.iterations"),
+    ("solver.iterations=0", "solver.iterations"),
+    ("bed.polydispersity=1", "bed.polydispersity"),
+    ("bed.friction=-0.1", "bed.friction"),
+    ("bed.restitution=1.5", "bed.restitution"),
+    ("bed.size_distribution='gaussian'", "bed.size_distribution"),
+    ("drop.height=-0.1", "drop.height"),
+    ("projectile.diameter=0.1", "projectile.diameter"),
+    ("bed.fill_depth=0.02", "bed.fill_depth"),
+    ("bed.width='wide'", "bed.width"),
+    ("bed.seed=true", "bed.seed"),
+    ("solver.overlap_relaxation_time=0.001", "solver.overlap_relaxation_time"),
+])
+def test_bad_values_name_the_field(override, field):
+    with pytest.raises(ConfigError) as err:
+        with_overrides(Config(), [override])
+    msg = str(err.value)
+    assert msg.startswith(field) and "\n" not in msg
+
+
+def test_unknown_field_suggests_the_right_one():
+    with pytest.raises(ConfigError, match="did you mean 'diameter'"):
+        with_overrides(Config(), ["projectile.diamter=0.02"])
+
+
+def test_toml_file_and_overrides(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[projectile]\ndiameter = 0.02\n")
+    cfg = load_config(path, ["drop.height=0.3"])
+    assert cfg.projectile.diameter == 0.02 and cfg.drop.height == 0.3
+    assert cfg.bed == Config().bed
+
+
+def test_malformed_toml_gives_its_line(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[bed]\nwidth = = 3\n")
+    with pytest.raises(ConfigError, match="malformed TOML.*line 2"):
+        load_config(path)
+
+
+def test_missing_file():
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config("/nonexistent/x.toml")
+
+
+def test_frictionless_grains_need_frictionless_partners():
+    with pytest.raises(ConfigError, match="bed.friction"):
+        Config().replace(bed={"friction": 0.0})
+    cfg = Config().replace(bed={"friction": 0.0, "wall_friction": 0.0}, projectile={"friction": 0.0})
+    assert cfg.bed.friction == 0.0
+
+
+def test_bidisperse_mean_diameter():
+    import numpy as np
+    from bed2d.bed import grain_diameters
+    spec = Config().replace(bed={"size_distribution": "bidisperse", "size_ratio": 1.4}).bed
+    d = grain_diameters(spec, 20000, np.random.default_rng(0))
+    assert len(np.unique(d)) == 2
+    assert math.isclose(d.mean(), spec.grain_diameter, rel_tol=0.01)
+    assert math.isclose(d.max() / d.min(), 1.4)

@@ -1,0 +1,34 @@
+"""Friction mixing: the coefficient that acts in each kind of contact is the configured one."""
+
+import math
+
+import numpy as np
+import pymunk
+import pytest
+
+from bed2d.spec import Config
+from bed2d.world import add_grains, add_projectile, make_space
+
+
+@pytest.mark.parametrize("mu, mu_wall, mu_proj", [(0.5, 0.3, 0.8), (0.2, 0.6, 0.1)])
+def test_effective_friction_of_each_contact(mu, mu_wall, mu_proj):
+    cfg = Config().replace(bed={"friction": mu, "wall_friction": mu_wall, "restitution": 0.25},
+                           projectile={"friction": mu_proj})
+    space = make_space(cfg.bed, cfg.solver)
+    r = cfg.bed.grain_diameter / 2
+    # two grains on the floor, slightly overlapping; the projectile on top of the first
+    bodies = add_grains(space, cfg.bed, np.array([r, r]), np.array([[0.05, 0.99 * r], [0.05 + 1.98 * r, 0.99 * r]]))
+    proj = add_projectile(space, cfg.bed, cfg.projectile, (0.05, 1.98 * r + cfg.projectile.diameter / 2), (0, 0))
+    space.step(cfg.solver.dt)
+    seen, arbiters = {}, []
+    bodies[0].each_arbiter(arbiters.append)
+    for arb in arbiters:
+        a, b = (shape.body for shape in arb.shapes)
+        other = b if a is bodies[0] else a
+        kind = "wall" if other.body_type == pymunk.Body.STATIC else ("projectile" if other is proj else "grain")
+        seen[kind] = (arb.friction, arb.restitution)
+    assert math.isclose(seen["grain"][0], mu)
+    assert math.isclose(seen["wall"][0], mu_wall)
+    assert math.isclose(seen["projectile"][0], mu_proj)
+    for kind in seen:
+        assert math.isclose(seen[kind][1], 0.25)
