@@ -48,7 +48,16 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p)
     p.add_argument("--height", type=float, help="free-fall height h [m] (sets drop.height)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--gif", type=Path, metavar="FILE.gif", help="also write an animated GIF of the impact")
+    _gif_options(p)
     p.set_defaults(func=cmd_drop)
+
+    p = sub.add_parser("animate", help="drop once and write an animated GIF with force chains")
+    _common(p)
+    p.add_argument("--height", type=float, help="free-fall height h [m] (sets drop.height)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE.gif", help="the GIF to write")
+    _gif_options(p)
+    p.set_defaults(func=cmd_animate)
 
     p = sub.add_parser("analyze", help="force-law analysis of recorded runs in DIR (no simulation)")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder holding runs (any depth of */run.json)")
@@ -65,9 +74,55 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-speed", type=float, default=7.0,
                    help="largest impact speed in units of sqrt(g D_b) (default: 7)")
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    p.add_argument("--no-gif", action="store_true", help="skip the animated GIF of a mid-range impact")
     _analysis_options(p)
     p.set_defaults(func=cmd_reproduce)
     return parser
+
+
+def _gif_options(p) -> None:
+    p.add_argument("--color", choices=("size", "speed"), default="size", help="colour grains by size or speed")
+    p.add_argument("--no-force-chains", action="store_true", help="do not draw contact forces")
+    p.add_argument("--whole-bed", action="store_true", help="show the whole bed, not the region of the impact")
+    p.add_argument("--frame-interval", type=float, default=0.002, help="simulated time between frames [s]")
+    p.add_argument("--playback", type=float, default=4.0, help="seconds the penetration takes to play")
+
+
+def _gif_args(args, cfg):
+    from .animation import AnimationOptions
+    if not (cfg.solver.dt <= args.frame_interval <= 0.05):
+        raise UsageError(f"--frame-interval {args.frame_interval}: must be between solver.dt and 0.05 s")
+    if not (0.5 <= args.playback <= 60):
+        raise UsageError(f"--playback {args.playback}: must be between 0.5 and 60 s")
+    return AnimationOptions(color_by=args.color, force_chains=not args.no_force_chains,
+                            whole_bed=args.whole_bed, playback=args.playback)
+
+
+def check_gif_path(path: Path) -> Path:
+    if path.suffix.lower() != ".gif":
+        raise UsageError(f"{path}: the animation file must end in .gif")
+    if path.is_dir():
+        raise UsageError(f"{path}: is a folder")
+    if not path.parent.exists():
+        path.parent.mkdir(parents=True)
+    return path
+
+
+def _format_gif(path, info) -> str:
+    return (f"wrote {path}: {info['frames']} frames, {info['duration_s']:.1f} s, "
+            f"{info['slow_motion']:.0f}x slower than real time, {path.stat().st_size / 1e6:.2f} MB")
+
+
+def cmd_animate(args) -> int:
+    cfg = config_from_args(args)
+    path = check_gif_path(args.out)
+    options = _gif_args(args, cfg)
+    from .animation import animate_drop
+    bed, _ = _bed(args, cfg)
+    run, info = animate_drop(bed, cfg, path, args.frame_interval, options, progress=_progress(args))
+    print(format_run(run))
+    print(_format_gif(path, info))
+    return 0 if run.ok or run.status == "time_limit" else EXIT_FAILED_RUN
 
 
 def _analysis_options(p) -> None:
@@ -129,7 +184,8 @@ def cmd_reproduce(args) -> int:
     start = time.perf_counter()
     sweep, res, paths = reproduce(cfg, out, seeds=args.seeds, n_heights=args.heights,
                                   max_speed_over_vc=args.max_speed, workers=args.workers,
-                                  cache_dir=args.cache_dir, progress=_progress(args), options=_options(args))
+                                  cache_dir=args.cache_dir, progress=_progress(args), options=_options(args),
+                                  gif=not args.no_gif)
     print(f"{len(sweep.runs)} drops ({sweep.computed} computed, {sweep.reused} reused, "
           f"{len(sweep.failed)} failed) in {time.perf_counter() - start:.0f} s")
     print(headline(res))
@@ -207,11 +263,19 @@ def format_run(run) -> str:
 def cmd_drop(args) -> int:
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
-    from .drop import drop
     bed, _ = _bed(args, cfg)
-    run = drop(bed, cfg, progress=_progress(args))
+    if args.gif:
+        from .animation import animate_drop
+        options = _gif_args(args, cfg)
+        run, info = animate_drop(bed, cfg, check_gif_path(args.gif), args.frame_interval, options,
+                                 progress=_progress(args))
+    else:
+        from .drop import drop
+        run = drop(bed, cfg, progress=_progress(args))
     run.save(out)
     print(format_run(run))
+    if args.gif:
+        print(_format_gif(args.gif, info))
     print(f"wrote {out / 'trajectory.csv'} and {out / 'run.json'}")
     return 0 if run.ok or run.status == "time_limit" else EXIT_FAILED_RUN
 

@@ -58,7 +58,9 @@ class StepState:
 
 
 class Writer(Protocol):
-    period: int  # steps between calls
+    """Sees the space every ``period`` steps; an optional ``start(state)`` runs before the first step."""
+
+    period: int
 
     def __call__(self, state: StepState) -> None: ...
 
@@ -114,6 +116,9 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     step_contact = None
     rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
     status = "time_limit"
+    for writer in writers:
+        if hasattr(writer, "start"):
+            writer.start(StepState(space, body, grains, 0, 0.0, surface))
     progress = progress or Progress(quiet=True)
     progress.start(f"drop h={dspec.height:g} m", total=n_max, unit="step")
     n = 0

@@ -124,12 +124,24 @@ def summary_markdown(j: dict) -> str:
 
 
 def reproduce(base: Config, out: str | Path, seeds=(1, 2), n_heights: int = 10, max_speed_over_vc: float = 7.0,
-              workers: int | None = None, cache_dir=None, progress=None, options: AnalysisOptions | None = None):
-    """Beds, drops over impact speeds 0..max_speed_over_vc sqrt(g D_b), analysis, figures and reports in ``out``."""
+              workers: int | None = None, cache_dir=None, progress=None, options: AnalysisOptions | None = None,
+              gif: bool = True):
+    """Beds, drops over impact speeds 0..max_speed_over_vc sqrt(g D_b), analysis, figures, reports and a GIF in ``out``."""
     from .sweep import drop_configs, heights_for_speeds, run_drops
     heights = heights_for_speeds(base.projectile.diameter, max_speed_over_vc, n_heights)
     configs = drop_configs(base, heights, seeds)
     sweep = run_drops(configs, out, workers=workers, cache_dir=cache_dir, progress=progress)
     res, paths = analyze_runs(sweep.runs, out, options)
     paths["runs.csv"] = Path(out) / "runs.csv"
+    if gif:
+        paths["impact.gif"] = impact_gif(configs[len(heights) // 2], Path(out) / "impact.gif", cache_dir, progress)
     return sweep, res, paths
+
+
+def impact_gif(cfg: Config, path: Path, cache_dir=None, progress=None) -> Path:
+    """An animated GIF of one (mid-range) impact of the set."""
+    from .animation import animate_drop
+    from .cache import get_bed
+    bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
+    animate_drop(bed, cfg, path, progress=progress)
+    return path

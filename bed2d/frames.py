@@ -1,0 +1,32 @@
+"""Frame data of an animation: grain positions and contact forces at a stated interval (numpy only).
+
+Recorded by :class:`bed2d.writers.FrameRecorder`, drawn by :mod:`bed2d.animation`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+@dataclass
+class Frames:
+    """Recorded frames (SI units). Index ``n`` in ``contacts`` is the projectile; 0..n-1 are grains."""
+
+    radius: np.ndarray                  # (n,) grain radii
+    projectile_radius: float
+    width: float
+    surface: float                      # height of z = 0
+    impact_x: float
+    impact_speed: float
+    projectile_mass: float | None = None
+    t_contact: float = 0.0              # release-to-contact time, so that t = time - t_contact
+    time: list[float] = field(default_factory=list)
+    grains: list[np.ndarray] = field(default_factory=list)       # (n, 2) float32 positions
+    speed: list[np.ndarray] = field(default_factory=list)        # (n,) float32 grain speeds
+    projectile: list[tuple[float, float]] = field(default_factory=list)
+    contacts: list[np.ndarray] = field(default_factory=list)     # (k, 2) int32 body indices
+    normal_force: list[np.ndarray] = field(default_factory=list)  # (k,) float32 [N]
+
+    def __len__(self) -> int:
+        return len(self.time)
