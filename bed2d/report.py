@@ -89,7 +89,7 @@ def summary_markdown(j: dict) -> str:
         f"rms residual {drag['joint_fit_rms_residual'] / G:.3g} g | |",
         f"| t_stop, fast half (mean) | {st['fast_mean'] * 1e3:.1f} ms | spread {st['fast_rel_spread']:.1%} | "
         f"t_stop/T_c = {st['fast_mean/T_c']:.2f} | about constant, of order T_c |",
-        f"| t_stop, slowest impact | {st['slowest'] * 1e3:.1f} ms | | "
+        f"| t_stop, slowest moving impact (v0 > 0) | {st['slowest'] * 1e3:.1f} ms | | "
         f"{st['slowest'] / j['T_c']:.2f} T_c | longer than for fast impacts |",
         f"| jump at stop vs d: slope | {jump['slope']:.4g} s^-2 | | k/m = {fr['k_over_m']:.4g} expected | k/m |",
         f"| jump at stop vs d: intercept | {jump['intercept']:.3g} m/s^2 | R^2 {jump['r2']:.3f} | "

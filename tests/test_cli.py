@@ -74,3 +74,21 @@ def test_drop_command_writes_files(tmp_path, cache_dir, capsys):
     assert meta["config"]["drop"]["height"] == 0.1 and meta["status"] == "ok"
     assert (out / "trajectory.csv").read_text().startswith("t,z,v,a,a_smooth,f_contact")
     assert "final depth" in capsys.readouterr().out
+
+
+def _numeric_fields():
+    for section, values in Config().to_dict().items():
+        for name, value in values.items():
+            if not isinstance(value, str):
+                yield f"{section}.{name}"
+
+
+@pytest.mark.parametrize("field", list(_numeric_fields()))
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "'abc'"])
+def test_every_field_runs_or_exits_2_naming_it(field, value, capsys):
+    code = main(["config", "--set", f"{field}={value}"])
+    err = capsys.readouterr().err.strip()
+    assert code in (0, 2)
+    if code == 2:
+        assert err.startswith("bed2d: error: ") and "\n" not in err
+        assert field in err, err
