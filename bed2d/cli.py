@@ -30,6 +30,7 @@ def _common(parser: argparse.ArgumentParser, seed: bool = True) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--cache-dir", type=Path, help="bed cache folder (default: $BED2D_CACHE_DIR or ~/.cache/bed2d)")
     parser.add_argument("--no-cache", action="store_true", help="always settle a new bed; do not store it")
+    parser.add_argument("--force", action="store_true", help="run even a bed larger than the size limits")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,8 +214,31 @@ def _progress(args):
     return Progress(quiet=args.quiet)
 
 
+# Rough costs measured on the default bed (2,385 grains: 4.8 ms per step, spatial hash, 15 iterations).
+SECONDS_PER_GRAIN_STEP = 2.0e-6
+BYTES_PER_GRAIN = 4096
+MAX_SETTLE_ESTIMATE_S = 900.0
+MAX_MEMORY_ESTIMATE = 4 * 2**30
+
+
+def check_bed_size(cfg: Config, force: bool) -> None:
+    """Refuse, unless forced, a bed whose settling or memory would clearly exceed the limits."""
+    from .world import expected_grains
+    n = expected_grains(cfg.bed)
+    settle_s = n * SECONDS_PER_GRAIN_STEP * cfg.solver.iterations / 15 * (0.3 / cfg.solver.dt)
+    memory = n * BYTES_PER_GRAIN
+    if settle_s > MAX_SETTLE_ESTIMATE_S or memory > MAX_MEMORY_ESTIMATE:
+        msg = (f"bed: about {n} grains, settling would take about {settle_s / 60:.0f} min and "
+               f"{memory / 2**30:.1f} GiB (limits {MAX_SETTLE_ESTIMATE_S / 60:.0f} min, "
+               f"{MAX_MEMORY_ESTIMATE / 2**30:.0f} GiB)")
+        if not force:
+            raise UsageError(msg + "; use --force to run it anyway")
+        warnings.warn(msg)
+
+
 def _bed(args, cfg: Config):
     from .cache import get_bed
+    check_bed_size(cfg, args.force)
     return get_bed(cfg.bed, cfg.solver, cache_dir=args.cache_dir, use_cache=not args.no_cache,
                    progress=_progress(args))
 

@@ -92,3 +92,10 @@ def test_every_field_runs_or_exits_2_naming_it(field, value, capsys):
     if code == 2:
         assert err.startswith("bed2d: error: ") and "\n" not in err
         assert field in err, err
+
+
+def test_huge_bed_needs_force(capsys):
+    args = ["bed", "--set", "bed.width=2.0", "--set", "bed.fill_depth=1.0"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err and "grains" in err and err.count("\n") == 1

@@ -101,3 +101,26 @@ def test_failure_is_reported_with_partial_data(tiny_bed, tiny):
     run = drop(bed, bad)
     assert run.status.startswith("failed: ")
     assert len(run.trajectory) > 0
+
+
+def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
+    import bed2d.drop as drop_module
+    real = drop_module.make_space
+
+    def without_floor(bed, solver):
+        space = real(bed, solver)
+        floor = min(space.static_body.shapes, key=lambda s: s.a.y + s.b.y)
+        space.remove(floor)
+        return space
+
+    monkeypatch.setattr(drop_module, "make_space", without_floor)
+    run = drop_module.drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
+    assert run.status.startswith("failed: ") and ("left the container" in run.status or "floor" in run.status)
+    assert len(run.trajectory) > 0
+
+
+def test_deep_overlap_is_reported(tiny_bed, tiny, monkeypatch):
+    import bed2d.drop as drop_module
+    monkeypatch.setattr(drop_module, "MAX_OVERLAP_FRACTION", 1e-6)
+    run = drop_module.drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
+    assert "overlap" in run.status and "at step" in run.status
