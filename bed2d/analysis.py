@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.optimize import curve_fit
+from scipy.signal import savgol_filter
 
 from . import forcelaw
 from .spec import G
@@ -105,10 +106,10 @@ def drop_data(run, acceleration: str = "kinematic") -> DropData:
 
 
 def _smooth_like(a: np.ndarray, traj) -> np.ndarray:
-    """Smooth a sampled acceleration over the trajectory's smoothing window (running mean)."""
-    n = max(1, int(round(traj.smoothing_time / traj.dt)))
-    kernel = np.ones(n) / n
-    return np.convolve(a, kernel, mode="same")
+    """Smooth a sampled acceleration with the same local quadratic window as a_smooth."""
+    n = int(round(traj.smoothing_time / traj.dt)) | 1
+    n = max(5, min(n, len(a) if len(a) % 2 else len(a) - 1))
+    return savgol_filter(a, n, polyorder=2, mode="interp") if len(a) >= 5 else a
 
 
 # --- fixed depths -----------------------------------------------------------
