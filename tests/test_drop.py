@@ -124,3 +124,27 @@ def test_deep_overlap_is_reported(tiny_bed, tiny, monkeypatch):
     monkeypatch.setattr(drop_module, "MAX_OVERLAP_FRACTION", 1e-6)
     run = drop_module.drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
     assert "overlap" in run.status and "at step" in run.status
+
+
+class _Kick:
+    """A writer that puts the projectile somewhere impossible at step 5."""
+
+    period = 5
+
+    def __init__(self, position):
+        self.position = position
+
+    def __call__(self, state):
+        state.projectile.position = self.position(state)
+
+
+@pytest.mark.parametrize("position, reason", [
+    (lambda s: (float("nan"), float("nan")), "not finite"),
+    (lambda s: (-0.05, s.projectile.position.y), "side wall"),
+    (lambda s: (s.projectile.position.x, -0.05), "floor"),
+])
+def test_projectile_detectors(tiny_bed, tiny, position, reason):
+    run = drop(tiny_bed, tiny.replace(drop={"height": 0.05}), writers=[_Kick(position)])
+    assert run.status.startswith("failed: ") and reason in run.status and "step 5" in run.status
+    assert len(run.trajectory) == 5
+    assert Run(config=run.config, trajectory=run.trajectory).to_json()["partial"] is True
