@@ -103,16 +103,12 @@ SUMMARY_UNITS = {"impact_speed": "m/s", "measured_impact_speed": "m/s", "final_d
 
 def rest_index(traj: Trajectory) -> int | None:
     """First index after impact from which |v| stays below rest_speed to the end, or None."""
-    moving = np.abs(traj.v) >= traj.rest_speed
     after = traj.t >= 0
-    if not after.any():
+    if traj.status.startswith("failed") or not after.any():
         return None
-    idx = np.nonzero(moving & after)[0]
-    first_after = int(np.argmax(after))
-    i = first_after if len(idx) == 0 else int(idx[-1]) + 1
-    if i >= len(traj.t) or traj.status.startswith("failed"):
-        return None
-    return i
+    moving = np.nonzero(after & (np.abs(traj.v) >= traj.rest_speed))[0]
+    i = int(moving[-1]) + 1 if len(moving) else int(np.argmax(after))
+    return i if i < len(traj.t) else None
 
 
 def summarize(traj: Trajectory) -> DropSummary:
