@@ -154,10 +154,9 @@ def joint_fit(points: DepthPoints, n_depths: int) -> dict:
     forces = np.full(n_depths, np.nan)
     forces_se = np.full(n_depths, np.nan)
     forces[used], forces_se[used] = coef[:-1], np.sqrt(np.diag(cov))[:-1]
-    total = np.sum((points.a_plus_g - points.a_plus_g.mean()) ** 2)
     return {"c": float(coef[-1]), "c_se": float(math.sqrt(cov[-1, -1])), "F_over_m": forces,
             "F_over_m_se": forces_se, "rms_residual": float(np.sqrt(np.mean(resid**2))),
-            "r2": float(1 - resid @ resid / total) if total > 0 else float("nan"), "n_points": len(resid)}
+            "r2": r_squared(points.a_plus_g, resid), "n_points": len(resid)}
 
 
 def per_depth_fits(points: DepthPoints, n_depths: int) -> list[dict]:
@@ -165,14 +164,22 @@ def per_depth_fits(points: DepthPoints, n_depths: int) -> list[dict]:
     out = []
     for i in range(n_depths):
         sel = points.depth == i
-        if sel.sum() < 3 or np.ptp(points.v2[sel]) == 0:
-            out.append({"c": float("nan"), "c_se": float("nan"), "F_over_m": float("nan"), "n_points": int(sel.sum())})
-            continue
-        coef, cov = np.polyfit(points.v2[sel], points.a_plus_g[sel], 1, cov=True) if sel.sum() > 3 else (
-            np.polyfit(points.v2[sel], points.a_plus_g[sel], 1), np.full((2, 2), np.nan))
-        out.append({"c": float(coef[0]), "c_se": float(math.sqrt(cov[0, 0])) if np.isfinite(cov[0, 0]) else float("nan"),
-                    "F_over_m": float(coef[1]), "n_points": int(sel.sum())})
+        n = int(sel.sum())
+        fit = {"c": float("nan"), "c_se": float("nan"), "F_over_m": float("nan"), "n_points": n}
+        if n >= 3 and np.ptp(points.v2[sel]) > 0:
+            coef = np.polyfit(points.v2[sel], points.a_plus_g[sel], 1)
+            fit.update(c=float(coef[0]), F_over_m=float(coef[1]))
+            if n > 3:  # polyfit's covariance needs more points than parameters + 1
+                _, cov = np.polyfit(points.v2[sel], points.a_plus_g[sel], 1, cov=True)
+                fit["c_se"] = float(math.sqrt(cov[0, 0]))
+        out.append(fit)
     return out
+
+
+def r_squared(y: np.ndarray, resid: np.ndarray) -> float:
+    """Coefficient of determination of a fit with residuals ``resid``."""
+    total = np.sum((y - y.mean()) ** 2)
+    return float(1 - resid @ resid / total) if total > 0 else float("nan")
 
 
 # --- friction collapse ---------------------------------------------------------
@@ -229,9 +236,7 @@ def line_fit(x, y) -> dict:
         return {"slope": float("nan"), "intercept": float("nan"), "r2": float("nan"), "n": int(ok.sum())}
     slope, intercept = np.polyfit(x[ok], y[ok], 1)
     resid = y[ok] - (intercept + slope * x[ok])
-    total = np.sum((y[ok] - y[ok].mean()) ** 2)
-    return {"slope": float(slope), "intercept": float(intercept),
-            "r2": float(1 - resid @ resid / total) if total > 0 else float("nan"), "n": int(ok.sum())}
+    return {"slope": float(slope), "intercept": float(intercept), "r2": r_squared(y[ok], resid), "n": int(ok.sum())}
 
 
 def cube_root_fit(total_drop, depth) -> dict:
@@ -243,8 +248,7 @@ def cube_root_fit(total_drop, depth) -> dict:
     d0 = float(np.sqrt(np.exp(np.mean(3 * np.log(d[ok]) - np.log(H[ok])))))  # log-space least squares
     (d0,), _ = curve_fit(lambda h, d0: (d0**2 * h) ** (1 / 3), H[ok], d[ok], p0=[d0])
     resid = d[ok] - (d0**2 * H[ok]) ** (1 / 3)
-    total = np.sum((d[ok] - d[ok].mean()) ** 2)
-    return {"d0": float(d0), "r2": float(1 - resid @ resid / total) if total > 0 else float("nan")}
+    return {"d0": float(d0), "r2": r_squared(d[ok], resid)}
 
 
 def stop_time_plateau(v0, t_stop) -> dict:
@@ -300,6 +304,7 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
     opts = options or AnalysisOptions()
     drops = [r if isinstance(r, DropData) else drop_data(r, opts.acceleration) for r in runs]
     drops = [d for d in drops if math.isfinite(d.stop_time)]
+    drops.sort(key=lambda d: (d.seed, d.height, d.label))  # the bootstrap must not depend on input order
     if len(drops) < 3:
         raise ValueError(f"analysis needs at least 3 drops that came to rest, got {len(drops)}")
     diameter = drops[0].diameter

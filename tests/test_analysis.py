@@ -113,3 +113,10 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
                                workers=1, cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50))
     assert again.computed == 0 and again.reused == 12
     assert res2.joint["c"] == res.joint["c"]
+
+
+def test_result_does_not_depend_on_drop_order():
+    drops = synthetic_drops(n_speeds=5)
+    a = analyze(drops, AnalysisOptions(n_bootstrap=30)).to_json()
+    b = analyze(drops[::-1], AnalysisOptions(n_bootstrap=30)).to_json()
+    assert a["drag"]["c_ci68"] == b["drag"]["c_ci68"] and a["friction"]["k_over_m"] == b["friction"]["k_over_m"]
