@@ -415,6 +415,7 @@ def to_json(res: ForceLawResult) -> dict:
             "F_over_mg": float(res.joint["F_over_m"][i] / G),
             "d1_alone": 1 / p["c"] if p["c"] > 0 else (float("inf") if math.isfinite(p["c"]) else float("nan")),
             "c_alone": p["c"], "c_alone_se": p["c_se"],
+            "c_alone_std": boot["per_depth_c"]["std"][i] if boot["per_depth_c"]["std"] else None,
             "c_alone_ci68": [b[i] for b in boot["per_depth_c"]["ci68"]] if boot["per_depth_c"]["ci68"] else None,
         })
     laws = res.laws
@@ -424,7 +425,7 @@ def to_json(res: ForceLawResult) -> dict:
         "options": asdict(res.options),
         "n_drops": len(res.drops), "seeds": sorted({d.seed for d in res.drops}),
         "drag": {
-            "c": c, "c_se": res.joint["c_se"], "c_ci68": boot["c"]["ci68"], "c_ci95": boot["c"]["ci95"],
+            "c": c, "c_se": res.joint["c_se"], "c_std": boot["c"]["std"], "c_ci68": boot["c"]["ci68"], "c_ci95": boot["c"]["ci95"],
             "d1": d1, "d1_ci68": inv(boot["c"]["ci68"]), "d1_ci95": inv(boot["c"]["ci95"]),
             "d1/D_b": d1 / D, "d1/D_b_ci68": [x / D for x in inv(boot["c"]["ci68"])],
             "joint_fit_r2": res.joint["r2"], "joint_fit_rms_residual": res.joint["rms_residual"],

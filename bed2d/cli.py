@@ -70,14 +70,28 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, seed=False)
     p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR",
                    help="output folder (default: out/reproduce)")
-    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="bed realizations (default: 1 2)")
-    p.add_argument("--heights", type=int, default=10, help="number of drop heights (default: 10)")
-    p.add_argument("--max-speed", type=float, default=7.0,
-                   help="largest impact speed in units of sqrt(g D_b) (default: 7)")
-    p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    _impact_series(p)
+    _execution(p)
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF of a mid-range impact")
     _analysis_options(p)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("check", help="run the physics trend checks on a configuration; exit 1 if one fails")
+    _common(p, seed=False)
+    p.add_argument("--out", type=Path, default=Path("out/check"), metavar="DIR",
+                   help="where the drops and check.json go (default: out/check); reruns reuse its drops")
+    _impact_series(p)
+    _execution(p)
+    _analysis_options(p)
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
+    _common(p, seed=False)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (runs/, runs.csv, groups.csv)")
+    _execution(p)
+    p.add_argument("--no-groups", action="store_true", help="skip the force-law fit per group (groups.csv)")
+    _analysis_options(p)
+    p.set_defaults(func=cmd_sweep)
     return parser
 
 
@@ -171,27 +185,114 @@ def headline(res) -> str:
             f"(k/m)/(g/D_b) = {fr['(k/m)/(g/D_b)']:.3g}; from {j['n_drops']} drops")
 
 
+def _impact_series(p) -> None:
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2], help="bed realizations (default: 1 2)")
+    p.add_argument("--heights", type=int, default=10, help="number of drop heights (default: 10)")
+    p.add_argument("--max-speed", type=float, default=7.0,
+                   help="largest impact speed in units of sqrt(g D_b) (default: 7)")
+
+
+def _execution(p) -> None:
+    p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on a Dask cluster, e.g. tcp://host:8786 (needs bed2d[dask]; see README)")
+
+
+def _series_spec(args):
+    from .sweep import SweepSpec
+    if args.heights < 3:
+        raise UsageError(f"--heights {args.heights}: must be at least 3")
+    if any(s < 0 for s in args.seeds):
+        raise UsageError(f"--seeds {args.seeds}: must be integers >= 0")
+    if not (0 < args.max_speed <= 12):
+        raise UsageError(f"--max-speed {args.max_speed}: must be in (0, 12] (units of sqrt(g D_b))")
+    return SweepSpec(seeds=tuple(args.seeds), speeds=args.heights, max_speed=args.max_speed)
+
+
+def _check_execution(args, configs) -> None:
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    if args.workers is not None and args.scheduler:
+        raise UsageError("--workers and --scheduler: give one (a Dask cluster has its own workers)")
+    for cfg in {(c.bed, c.solver): c for c in configs}.values():
+        check_bed_size(cfg, args.force)
+
+
+def _sweep_report(sweep, seconds: float) -> str:
+    return (f"{sweep.computed + sweep.reused} drops ({sweep.computed} computed, {sweep.reused} reused, "
+            f"{len(sweep.failed)} failed) in {seconds:.0f} s on {sweep.backend}")
+
+
 def cmd_reproduce(args) -> int:
     import time
     from .report import reproduce
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
-    if args.heights < 3:
-        raise UsageError(f"--heights {args.heights}: must be at least 3")
-    if not (0 < args.max_speed <= 12):
-        raise UsageError(f"--max-speed {args.max_speed}: must be in (0, 12] (units of sqrt(g D_b))")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    spec = _series_spec(args)
+    _check_execution(args, spec.configs(cfg))
     start = time.perf_counter()
-    sweep, res, paths = reproduce(cfg, out, seeds=args.seeds, n_heights=args.heights,
-                                  max_speed_over_vc=args.max_speed, workers=args.workers,
-                                  cache_dir=args.cache_dir, progress=_progress(args), options=_options(args),
-                                  gif=not args.no_gif)
-    print(f"{len(sweep.runs)} drops ({sweep.computed} computed, {sweep.reused} reused, "
-          f"{len(sweep.failed)} failed) in {time.perf_counter() - start:.0f} s")
+    sweep, res, paths = _run(reproduce, cfg, out, seeds=spec.seeds, n_heights=spec.speeds,
+                             max_speed_over_vc=spec.max_speed, workers=args.workers, scheduler=args.scheduler,
+                             cache_dir=args.cache_dir, progress=_progress(args), options=_options(args),
+                             gif=not args.no_gif, use_cache=not args.no_cache)
+    print(_sweep_report(sweep, time.perf_counter() - start))
     print(headline(res))
     _print_paths(paths)
     return EXIT_FAILED_RUN if sweep.failed else 0
+
+
+def _run(fn, *args, **kwargs):
+    """A sweep's own errors (no scheduler, a dead worker) as one line, not a traceback."""
+    try:
+        return fn(*args, **kwargs)
+    except RuntimeError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def cmd_sweep(args) -> int:
+    import time
+    from .report import sweep_groups
+    from .sweep import load_sweep, run_sweep
+    if args.config is None:
+        raise UsageError("--config FILE.toml: required; its [sweep] table says what to vary (see README)")
+    cfg, spec = load_sweep(args.config, args.overrides)
+    out = check_out_dir(args.out)
+    configs = spec.configs(cfg)
+    _check_execution(args, configs)
+    start = time.perf_counter()
+    sweep = _run(run_sweep, cfg, spec, out, workers=args.workers, scheduler=args.scheduler,
+                 cache_dir=args.cache_dir, progress=_progress(args), use_cache=not args.no_cache)
+    print(_sweep_report(sweep, time.perf_counter() - start))
+    print(f"  runs.csv       {out / 'runs.csv'}")
+    if not args.no_groups:
+        print(f"  groups.csv     {sweep_groups(spec, sweep, out, _options(args))}")
+    for key, reason in sweep.failed:
+        print(f"  failed {key}: {reason}")
+    return EXIT_FAILED_RUN if sweep.failed else 0
+
+
+def cmd_check(args) -> int:
+    import json
+    from .analysis import analyze
+    from .record import atomic_write, nan_to_none
+    from .sweep import run_sweep
+    from .trends import check_trends, format_table
+    cfg = config_from_args(args)
+    out = check_out_dir(args.out)
+    spec = _series_spec(args)
+    _check_execution(args, spec.configs(cfg))
+    sweep = _run(run_sweep, cfg, spec, out, workers=args.workers, scheduler=args.scheduler,
+                 cache_dir=args.cache_dir, progress=_progress(args), use_cache=not args.no_cache)
+    try:
+        res = analyze([r for r in sweep.runs if r.ok], _options(args))
+    except ValueError as exc:
+        print(f"FAIL: the force-law analysis is impossible on these drops: {exc}")
+        return EXIT_FAILED_RUN
+    trends = check_trends(res.to_json(), n_runs=sweep.computed + sweep.reused, failed=len(sweep.failed))
+    with atomic_write(out / "check.json") as fh:
+        json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
+    print(format_table(trends))
+    return 0 if all(t.passed for t in trends) else EXIT_FAILED_RUN
 
 
 def config_from_args(args) -> Config:

@@ -124,18 +124,47 @@ def summary_markdown(j: dict) -> str:
 
 
 def reproduce(base: Config, out: str | Path, seeds=(1, 2), n_heights: int = 10, max_speed_over_vc: float = 7.0,
-              workers: int | None = None, cache_dir=None, progress=None, options: AnalysisOptions | None = None,
-              gif: bool = True):
+              workers: int | None = None, scheduler: str | None = None, cache_dir=None, progress=None,
+              options: AnalysisOptions | None = None, gif: bool = True, use_cache: bool = True):
     """Beds, drops over impact speeds 0..max_speed_over_vc sqrt(g D_b), analysis, figures, reports and a GIF in ``out``."""
-    from .sweep import drop_configs, heights_for_speeds, run_drops
-    heights = heights_for_speeds(base.projectile.diameter, max_speed_over_vc, n_heights)
-    configs = drop_configs(base, heights, seeds)
-    sweep = run_drops(configs, out, workers=workers, cache_dir=cache_dir, progress=progress)
+    from .sweep import SweepSpec, run_sweep
+    spec = SweepSpec(seeds=tuple(seeds), speeds=n_heights, max_speed=max_speed_over_vc)
+    sweep = run_sweep(base, spec, out, workers=workers, scheduler=scheduler, cache_dir=cache_dir, progress=progress,
+                      use_cache=use_cache)
     res, paths = analyze_runs(sweep.runs, out, options)
     paths["runs.csv"] = Path(out) / "runs.csv"
     if gif:
-        paths["impact.gif"] = impact_gif(configs[len(heights) // 2], Path(out) / "impact.gif", cache_dir, progress)
+        mid = spec.configs(base)[n_heights // 2]
+        paths["impact.gif"] = impact_gif(mid, Path(out) / "impact.gif", cache_dir, progress)
     return sweep, res, paths
+
+
+def sweep_groups(spec, sweep, out: str | Path, options: AnalysisOptions | None = None) -> Path:
+    """groups.csv: d1 and k/m (68 % intervals) for each combination of the sweep's axes."""
+    import csv
+    import io
+    from .sweep import group_key
+    groups: dict[tuple, list[Run]] = {}
+    for run in sweep.runs:
+        groups.setdefault(group_key(run.config, spec), []).append(run)
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow([*spec.axes, "n_drops", "n_ok", "d1_m", "d1_lo_m", "d1_hi_m", "d1/D_b", "k_over_m_per_s2",
+                "k_over_m_lo", "k_over_m_hi", "(k/m)/(g/D_b)", "note"])
+    for key, runs in groups.items():
+        ok = [r for r in runs if r.ok]
+        try:
+            j = analyze(ok, options).to_json()
+        except ValueError as exc:  # too few drops at rest for a fit: say so in the row
+            w.writerow([*key, len(runs), len(ok), *[""] * 8, str(exc)])
+            continue
+        dr, fr = j["drag"], j["friction"]
+        w.writerow([*key, len(runs), len(ok), dr["d1"], *dr["d1_ci68"], dr["d1/D_b"], fr["k_over_m"],
+                    *fr["k_over_m_ci68"], fr["(k/m)/(g/D_b)"], ""])
+    path = Path(out) / "groups.csv"
+    with atomic_write(path) as fh:
+        fh.write(buf.getvalue())
+    return path
 
 
 def impact_gif(cfg: Config, path: Path, cache_dir=None, progress=None) -> Path:

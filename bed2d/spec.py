@@ -246,14 +246,14 @@ class Config:
         kwargs = {}
         for name, values in data.items():
             if name not in sections:
-                raise ConfigError(f"{name}: unknown section{_did_you_mean(name, sections)}")
+                raise ConfigError(f"{name}: unknown section{did_you_mean(name, sections)}")
             spec_cls = sections[name]
             if not isinstance(values, dict):
                 raise ConfigError(f"{name}: must be a table of fields")
             known = [f.name for f in fields(spec_cls)]
             for key in values:
                 if key not in known:
-                    raise ConfigError(f"{name}.{key}: unknown field{_did_you_mean(key, known)}")
+                    raise ConfigError(f"{name}.{key}: unknown field{did_you_mean(key, known)}")
             kwargs[name] = spec_cls(**values)
         return cls(**kwargs)
 
@@ -281,24 +281,34 @@ class Config:
         return "\n".join(out) + "\n"
 
 
-def _did_you_mean(word: str, options) -> str:
+def did_you_mean(word: str, options) -> str:
     close = difflib.get_close_matches(word, list(options), n=1)
     return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(options)})"
 
 
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML file; unreadable or malformed files are a one-line ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: malformed TOML ({exc})") from None
+
+
 def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
-    """Read a TOML file (missing sections and fields take defaults), then apply overrides."""
+    """Read a TOML file (missing sections and fields take defaults), then apply overrides.
+
+    A ``[sweep]`` table is left alone here: it is what ``bed2d sweep`` varies
+    (:func:`bed2d.sweep.load_sweep`).
+    """
     cfg = Config()
     if path is not None:
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{path}: malformed TOML ({exc})") from None
+        data = read_toml(path)
+        data.pop("sweep", None)
         cfg = Config.from_dict(data)
     return with_overrides(cfg, overrides or [])
 
@@ -312,9 +322,9 @@ def with_overrides(cfg: Config, overrides: list[str]) -> Config:
         if not sep or not dot:
             raise ConfigError(f"--set {item!r}: must look like section.field=value")
         if section not in data:
-            raise ConfigError(f"{section}: unknown section{_did_you_mean(section, data)}")
+            raise ConfigError(f"{section}: unknown section{did_you_mean(section, data)}")
         if name not in data[section]:
-            raise ConfigError(f"{section}.{name}: unknown field{_did_you_mean(name, data[section])}")
+            raise ConfigError(f"{section}.{name}: unknown field{did_you_mean(name, data[section])}")
         data[section][name] = _parse_value(raw.strip())
     return Config.from_dict(data)
 

@@ -1,13 +1,19 @@
-"""A set of drops: the product of heights and bed seeds, run in a process pool, stored so nothing is lost.
+"""Sweeps: many drops (heights x seeds x impact points x any other field), run anywhere, stored so nothing is lost.
 
 Layout of an output folder::
 
-    DIR/runs/<run key>/trajectory.csv, run.json   one folder per drop, each file written atomically
-    DIR/runs.csv                                   one row per drop, rewritten after every finished drop
+    DIR/runs/<run key>/trajectory.csv, run.json   one folder per finished drop, renamed into place whole
+    DIR/failed/<run key>.txt                      a drop that raised: its reason and traceback
+    DIR/runs.csv                                  one row per drop of the sweep, rewritten atomically
 
-The run key is a hash of the drop's full configuration: a changed spec gets a new
-key and never overwrites an old result, and running the same sweep again only
-computes what is missing.
+Only this process writes to DIR; workers return what they computed. The run key
+is a hash of a drop's full configuration: a changed spec gets a new key and never
+overwrites an old result, and running the same sweep again computes only what is
+missing (drops that raised are tried again).
+
+>>> spec = SweepSpec.from_dict({"seeds": [1, 2], "speeds": 3, "axes": {"bed.friction": [0.3, 0.5]}})
+>>> len(spec.configs(Config()))
+12
 """
 
 from __future__ import annotations
@@ -15,25 +21,29 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import itertools
 import json
 import math
-import os
+import shutil
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
-from multiprocessing import get_context
+from concurrent.futures import as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .executors import open_backend
 from .progress import Progress
 from .record import RUN_FILE, Run, atomic_write
-from .spec import G, Config
+from .spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
 
 RUNS_DIR = "runs"
+FAILED_DIR = "failed"
 RUNS_TABLE = "runs.csv"
-TABLE_FIELDS = ("key", "height", "seed", "x_offset", "status", "impact_speed", "final_depth", "stop_time",
-                "accel_jump", "peak_decel", "wall_time")
+RESULT_FIELDS = ("status", "impact_speed", "final_depth", "stop_time", "accel_jump", "peak_decel", "wall_time")
+OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset": "x_offsets"}
 
 
 def run_key(cfg: Config) -> str:
@@ -47,119 +57,300 @@ def heights_for_speeds(diameter: float, max_speed_over_vc: float, n: int) -> lis
     return [float(v**2 / (2 * G)) for v in np.linspace(0.0, vmax, n)]
 
 
-def drop_configs(base: Config, heights, seeds) -> list[Config]:
-    """One configuration per (seed, height)."""
-    return [base.replace(bed={"seed": int(s)}, drop={"height": float(h)}) for s in seeds for h in heights]
+def drop_configs(base: Config, heights, seeds, x_offsets=(None,)) -> list[Config]:
+    """One configuration per (seed, impact point, height)."""
+    out = []
+    for s, x, h in itertools.product(seeds, x_offsets, heights):
+        c = base.replace(bed={"seed": int(s)}, drop={"height": float(h)})
+        out.append(c if x is None else c.replace(projectile={"x_offset": float(x)}))
+    return out
 
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep varies. The ``[sweep]`` table of a configuration file.
+
+    seeds: bed realizations. speeds, max_speed: that many impact speeds evenly
+    from 0 to max_speed sqrt(g D_b) (of each projectile); or heights [m], given
+    explicitly, instead. x_offsets: impact points [m] from the centre line.
+    axes: any other configuration field, "section.field" = [values]; the sweep
+    is the product of all of them.
+    """
+
+    seeds: tuple[int, ...] = (1, 2)
+    speeds: int = 10
+    max_speed: float = 7.0
+    heights: tuple[float, ...] = ()
+    x_offsets: tuple[float, ...] = ()
+    axes: dict[str, tuple] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in self.seeds):
+            raise ConfigError(f"sweep.seeds = {list(self.seeds)!r}: must be a non-empty list of integers >= 0")
+        if not (isinstance(self.speeds, int) and not isinstance(self.speeds, bool) and self.speeds >= 1):
+            raise ConfigError(f"sweep.speeds = {self.speeds!r}: must be an integer >= 1")
+        if not (_is_number(self.max_speed) and 0 < self.max_speed <= 12):
+            raise ConfigError(f"sweep.max_speed = {self.max_speed!r}: must be in (0, 12] (units of sqrt(g D_b))")
+        if not all(_is_number(h) and h >= 0 for h in self.heights):
+            raise ConfigError(f"sweep.heights = {list(self.heights)!r}: must be finite numbers >= 0 [m]")
+        if not all(_is_number(x) for x in self.x_offsets):
+            raise ConfigError(f"sweep.x_offsets = {list(self.x_offsets)!r}: must be finite numbers [m]")
+        known = {f"{s}.{f.name}" for s, cls in _sections().items() for f in fields(cls)}
+        for name, values in self.axes.items():
+            if name in OWN_AXES:
+                raise ConfigError(f"sweep.axes.{name}: use sweep.{OWN_AXES[name]} for this field")
+            if name not in known:
+                raise ConfigError(f"sweep.axes.{name}: unknown field{did_you_mean(name, sorted(known))}")
+            if not isinstance(values, (list, tuple)) or not values:
+                raise ConfigError(f"sweep.axes.{name} = {values!r}: must be a non-empty list of values")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "SweepSpec":
+        if not isinstance(data, dict):
+            raise ConfigError("sweep: must be a table of fields")
+        known = [f.name for f in fields(cls)]
+        for key in data:
+            if key not in known:
+                raise ConfigError(f"sweep.{key}: unknown field{did_you_mean(key, known)}")
+        kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items() if k != "axes"}
+        axes = data.get("axes", {})
+        if not isinstance(axes, dict):
+            raise ConfigError("sweep.axes: must be a table of \"section.field\" = [values]")
+        return cls(**kwargs, axes={k: tuple(v) if isinstance(v, list) else v for k, v in _flatten(axes).items()})
+
+    def configs(self, base: Config) -> list[Config]:
+        """Every drop of the sweep, axes outermost, heights innermost. Bad axis values raise ConfigError."""
+        out = []
+        names = list(self.axes)
+        for values in itertools.product(*self.axes.values()):
+            cfg = base
+            for name, value in zip(names, values):
+                section, key = name.split(".")
+                try:
+                    cfg = cfg.replace(**{section: {key: value}})
+                except ConfigError as exc:
+                    raise ConfigError(f"sweep.axes: {exc}") from None
+                except TypeError:
+                    raise ConfigError(f"sweep.axes.{name} = {value!r}: wrong type") from None
+            heights = self.heights or heights_for_speeds(cfg.projectile.diameter, self.max_speed, self.speeds)
+            out += drop_configs(cfg, heights, self.seeds, self.x_offsets or (None,))
+        return out
+
+    def varied(self) -> list[str]:
+        """The configuration fields that differ between drops: the columns of runs.csv."""
+        return [*self.axes, "bed.seed", "projectile.x_offset", "drop.height"]
+
+
+def load_sweep(path: str | Path | None, overrides: list[str] | None = None) -> tuple[Config, SweepSpec]:
+    """The base configuration and the ``[sweep]`` table of a TOML file (defaults where absent)."""
+    data = read_toml(path) if path is not None else {}
+    spec = SweepSpec.from_dict(data.pop("sweep", {}))
+    return with_overrides(Config.from_dict(data), overrides or []), spec
+
+
+def run_sweep(base: Config, spec: SweepSpec, out: str | Path, **kwargs) -> SweepResult:
+    """Every drop of ``spec`` on ``base`` (see :func:`run_drops` for the keyword arguments)."""
+    return run_drops(spec.configs(base), out, varied=spec.varied(), **kwargs)
+
+
+def group_key(cfg: Config, spec: SweepSpec) -> tuple:
+    """The values of the sweep's own axes: drops with the same key form one force-law analysis."""
+    return tuple(_get(cfg, name) for name in spec.axes)
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _sections() -> dict:
+    return {f.name: f.default_factory for f in fields(Config)}
+
+
+def _flatten(axes: dict, prefix: str = "") -> dict:
+    """Accept both ``"bed.friction" = [...]`` and ``[sweep.axes.bed] friction = [...]``."""
+    out = {}
+    for k, v in axes.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+# --- running -------------------------------------------------------------------
 
 @dataclass
 class SweepResult:
     runs: list[Run]
-    failed: list[tuple[str, str]]  # (run key, reason)
+    failed: list[tuple[str, str]]  # (run key, reason), for the drops of this sweep
     computed: int
     reused: int
+    backend: str = ""
 
 
-def run_drops(configs: list[Config], out: str | Path, workers: int | None = None,
-              cache_dir: Path | None = None, progress: Progress | None = None) -> SweepResult:
-    """Run every configuration not already stored in ``out``; return all runs, stored and new."""
+def run_drops(configs: list[Config], out: str | Path, workers: int | None = None, scheduler: str | None = None,
+              cache_dir: Path | None = None, progress: Progress | None = None,
+              varied: list[str] | None = None, use_cache: bool = True) -> SweepResult:
+    """Run every configuration not already stored in ``out``; return all of them, stored and new.
+
+    workers: local processes (default: all cores; 1 runs in this process).
+    scheduler: address of a Dask scheduler; then the cluster's workers run the drops.
+    varied: "section.field" names written as columns of runs.csv (default: seed, x_offset, height).
+    use_cache: take settled beds from the bed cache and store new ones there.
+    """
     out = Path(out)
-    (out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    store = Store(out, configs, varied or ["bed.seed", "projectile.x_offset", "drop.height"])
     progress = progress or Progress(quiet=True)
-    keys = [run_key(c) for c in configs]
-    todo = [(k, c) for k, c in zip(keys, configs) if not (out / RUNS_DIR / k / RUN_FILE).exists()]
-    workers = max(1, min(workers or os.cpu_count() or 1, max(1, len(todo))))
+    todo = {k: c for k, c in store.by_key.items() if not store.finished(k)}
     failed: list[tuple[str, str]] = []
+    backend_name = "nothing to compute"
     if todo:
-        prepare_beds([c for _, c in todo], workers, cache_dir, progress)
-        progress.start(f"drops ({workers} worker{'s' if workers > 1 else ''})", total=len(todo), unit="drop")
-        if workers == 1:
-            for key, cfg in todo:
-                _record(_run_one(key, cfg, out, cache_dir), failed, progress)
-                write_table(out, configs, keys)
-        else:
-            with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-                futures = [pool.submit(_run_one, key, cfg, out, cache_dir) for key, cfg in todo]
+        n = workers if workers else None
+        with open_backend(min(n, len(todo)) if n else None, scheduler) as backend:
+            backend_name = backend.name
+            beds = prepare_beds(list(todo.values()), backend, cache_dir, progress, use_cache)
+            progress.start(f"drops ({backend.name})", total=len(todo), unit="drop")
+            futures = {backend.executor.submit(simulate, cfg, beds[_bed_id(cfg)]): key for key, cfg in todo.items()}
+            try:
                 for fut in as_completed(futures):
-                    _record(fut.result(), failed, progress)
-                    write_table(out, configs, keys)
-        progress.close()
-    runs = [Run.load(out / RUNS_DIR / k) for k in keys if (out / RUNS_DIR / k / RUN_FILE).exists()]
-    write_table(out, configs, keys)
-    return SweepResult(runs=runs, failed=failed, computed=len(todo), reused=len(configs) - len(todo))
+                    key = futures[fut]
+                    status = store.put(key, fut.result())
+                    if not (status == "ok" or status == "time_limit"):
+                        failed.append((key, status))
+                        progress.message(f"drop {key}: {status}")
+                    progress.update(1)
+            except BrokenProcessPool:
+                raise RuntimeError("a worker process died (out of memory?); finished drops are stored in "
+                                   f"{out}, run the same sweep again to do the rest") from None
+            finally:
+                progress.close()
+    failed += [(k, store.rows[k]["status"]) for k in store.by_key
+               if k not in todo and store.rows.get(k, {}).get("status", "").startswith("failed")]
+    runs = [Run.load(store.run_dir(k)) for k in store.by_key if store.finished(k)]
+    return SweepResult(runs=runs, failed=failed, computed=len(todo), reused=len(store.by_key) - len(todo),
+                       backend=backend_name)
 
 
-def _record(result: tuple[str, str], failed: list, progress: Progress) -> None:
-    key, status = result
-    if status != "ok" and status != "time_limit":
-        failed.append((key, status))
-        progress.message(f"drop {key}: {status}")
-    progress.update(1)
-
-
-def prepare_beds(configs: list[Config], workers: int, cache_dir, progress: Progress) -> None:
-    """Settle each distinct bed once (in parallel), so that drops only load it from the cache."""
-    from .cache import cache_path
-    beds = {}
-    for c in configs:
-        beds.setdefault(cache_path(c.bed, c.solver, cache_dir), c)
-    missing = [c for p, c in beds.items() if not p.exists()]
-    if not missing:
-        return
-    progress.start(f"settling {len(missing)} bed(s)", total=len(missing), unit="bed")
-    if workers == 1 or len(missing) == 1:
-        for c in missing:
-            _settle(c, cache_dir)
-            progress.update(1)
-    else:
-        with ProcessPoolExecutor(min(workers, len(missing)), mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(_settle, c, cache_dir) for c in missing]):
-                fut.result()
-                progress.update(1)
-    progress.close()
-
-
-def _settle(cfg: Config, cache_dir) -> None:
-    from .cache import get_bed
-    get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
-
-
-def _run_one(key: str, cfg: Config, out: Path, cache_dir) -> tuple[str, str]:
-    """Run one drop in a worker and store it; an exception becomes a failed run with its reason."""
-    from .cache import get_bed
+def simulate(cfg: Config, bed) -> Run | str:
+    """One drop, in a worker: the run, or the reason it raised (a failed drop is data, not a crash)."""
     from .drop import drop
     try:
-        bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
-        run = drop(bed, cfg)
-    except Exception as exc:  # a failed drop is data: record it and go on
-        reason = f"failed: {type(exc).__name__}: {exc}"
-        directory = out / RUNS_DIR / f".failed-{key}"
-        directory.mkdir(parents=True, exist_ok=True)
-        with atomic_write(directory / "error.txt") as fh:
-            fh.write(reason + "\n" + traceback.format_exc())
-        return key, reason
-    tmp = out / RUNS_DIR / f".{key}.partial"
-    run.save(tmp)
-    final = out / RUNS_DIR / key
-    if final.exists():  # an earlier, interrupted attempt: replace it whole
-        import shutil
-        shutil.rmtree(final)
-    os.replace(tmp, final)  # a run folder appears complete or not at all
-    return key, run.status
+        return drop(bed, cfg)
+    except Exception as exc:
+        return f"failed: {type(exc).__name__}: {exc}\n{traceback.format_exc()}"
 
 
-def write_table(out: Path, configs: list[Config], keys: list[str]) -> None:
-    """runs.csv: one row per stored drop (SI units), written atomically."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=TABLE_FIELDS)
-    writer.writeheader()
-    for key, cfg in zip(keys, configs):
-        path = out / RUNS_DIR / key / RUN_FILE
-        if not path.exists():
-            continue
-        meta = json.loads(path.read_text())
-        writer.writerow({"key": key, "height": cfg.drop.height, "seed": cfg.bed.seed,
-                         "x_offset": cfg.projectile.x_offset, "status": meta["status"],
-                         **{f: meta.get(f) for f in TABLE_FIELDS[5:]}})
-    with atomic_write(out / RUNS_TABLE) as fh:
-        fh.write(buf.getvalue())
+def _bed_id(cfg: Config) -> str:
+    from .cache import cache_key
+    return cache_key(cfg.bed, cfg.solver)
+
+
+def prepare_beds(configs: list[Config], backend, cache_dir, progress: Progress, use_cache: bool = True) -> dict:
+    """Each distinct bed once: from the cache, or settled by the workers (and then cached here).
+
+    Returns {bed id: what a drop task receives}, i.e. the bed shared to the workers.
+    """
+    from .bed import build_bed
+    from .cache import CacheEntryInvalid, cache_path, load_bed, save_bed
+    needed = {_bed_id(c): c for c in configs}
+    beds, missing = {}, {}
+    for bid, c in needed.items():
+        path = cache_path(c.bed, c.solver, cache_dir)
+        try:
+            beds[bid] = load_bed(path, c.bed, c.solver) if use_cache and path.exists() else None
+        except CacheEntryInvalid:
+            beds[bid] = None
+        if beds[bid] is None:
+            missing[bid] = c
+    if missing:
+        progress.start(f"settling {len(missing)} bed(s)", total=len(missing), unit="bed")
+        futures = {backend.executor.submit(build_bed, c.bed, c.solver): bid for bid, c in missing.items()}
+        for fut in as_completed(futures):
+            bed = fut.result()
+            beds[futures[fut]] = bed
+            try:
+                if use_cache:
+                    save_bed(bed, cache_path(bed.spec, bed.solver, cache_dir))
+            except OSError as exc:
+                progress.message(f"could not write the bed cache: {exc}")
+            progress.update(1)
+        progress.close()
+    return {bid: backend.share(bed) for bid, bed in beds.items()}
+
+
+class Store:
+    """The output folder of a sweep. Every write is a rename of a complete file or folder."""
+
+    def __init__(self, out: Path, configs: list[Config], varied: list[str]):
+        self.out = out
+        (out / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+        self.varied = varied
+        self.by_key = {run_key(c): c for c in configs}  # in sweep order; duplicates run once
+        self._remove_leftovers()
+        self.rows = {}
+        for key in self.by_key:
+            if self.finished(key):
+                self.rows[key] = _result_row(json.loads((self.run_dir(key) / RUN_FILE).read_text()))
+            elif (out / FAILED_DIR / f"{key}.txt").exists():
+                self.rows[key] = {"status": (out / FAILED_DIR / f"{key}.txt").read_text().splitlines()[0]}
+        self.write_table()
+
+    def run_dir(self, key: str) -> Path:
+        return self.out / RUNS_DIR / key
+
+    def finished(self, key: str) -> bool:
+        return (self.run_dir(key) / RUN_FILE).exists()
+
+    def _remove_leftovers(self) -> None:
+        """Temporary files and folders of a sweep that was killed: never read, removed."""
+        for path in self.out.glob(f"{RUNS_DIR}/.*.partial"):
+            shutil.rmtree(path, ignore_errors=True)
+        for path in [*self.out.glob(".*.tmp"), *self.out.glob(f"{FAILED_DIR}/.*.tmp")]:
+            path.unlink(missing_ok=True)
+
+    def put(self, key: str, result: Run | str) -> str:
+        """Store one finished drop (a run, or the reason it raised); returns its status."""
+        error = self.out / FAILED_DIR / f"{key}.txt"
+        if isinstance(result, str):
+            error.parent.mkdir(exist_ok=True)
+            with atomic_write(error) as fh:
+                fh.write(result)
+            self.rows[key] = {"status": result.splitlines()[0]}
+        else:
+            tmp = self.out / RUNS_DIR / f".{key}.partial"
+            result.save(tmp)
+            if self.run_dir(key).exists():  # a folder without run.json: never complete, replace it
+                shutil.rmtree(self.run_dir(key))
+            tmp.rename(self.run_dir(key))  # the run appears complete or not at all
+            error.unlink(missing_ok=True)
+            self.rows[key] = _result_row(result.to_json())
+        self.write_table()
+        return self.rows[key]["status"]
+
+    def write_table(self) -> None:
+        """runs.csv: the varied fields and the results of every drop stored so far (SI units)."""
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=["key", *self.varied, *RESULT_FIELDS])
+        writer.writeheader()
+        for key, cfg in self.by_key.items():
+            if key in self.rows:
+                writer.writerow({"key": key, **{name: _get(cfg, name) for name in self.varied},
+                                 **{f: self.rows[key].get(f) for f in RESULT_FIELDS}})
+        with atomic_write(self.out / RUNS_TABLE) as fh:
+            fh.write(buf.getvalue())
+
+
+def _get(cfg: Config, name: str):
+    section, key = name.split(".")
+    return getattr(getattr(cfg, section), key)
+
+
+def _result_row(meta: dict) -> dict:
+    return {f: meta.get(f) for f in RESULT_FIELDS}
+
+
+def read_table(path: str | Path) -> list[dict]:
+    """runs.csv as a list of rows (strings)."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))

@@ -1,0 +1,82 @@
+"""Where the drops of a sweep run: in this process, a local process pool, or a Dask cluster.
+
+Every backend is a :class:`concurrent.futures.Executor`, so the sweep submits
+and collects tasks the same way on each; ``share`` turns a large argument (a
+settled bed) into what tasks should receive: the object itself for a pool,
+a handle to one copy per worker for Dask.
+
+Dask is optional (``pip install 'bed2d[dask]'``). With it, a task whose worker
+dies is re-run on another worker by the scheduler (up to dask's
+``distributed.scheduler.allowed-failures`` times, 3 by default).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any, Callable, Iterator
+
+
+class InlineExecutor(Executor):
+    """Runs each task at once in this process (one worker: no pickling, easy to debug)."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # delivered through the future, as a pool would
+            future.set_exception(exc)
+        return future
+
+
+@dataclass
+class Backend:
+    executor: Executor
+    workers: int
+    share: Callable[[Any], Any]
+    name: str
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+@contextmanager
+def open_backend(workers: int | None = None, scheduler: str | None = None) -> Iterator[Backend]:
+    """An executor for ``workers`` local processes, or for the Dask scheduler at ``scheduler``."""
+    if scheduler:
+        with _dask_backend(scheduler) as backend:
+            yield backend
+        return
+    workers = workers or default_workers()
+    if workers == 1:
+        yield Backend(InlineExecutor(), 1, lambda obj: obj, "in process")
+        return
+    # spawn, not fork: pymunk's C state must not be inherited half-initialised
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+        yield Backend(pool, workers, lambda obj: obj, f"{workers} processes")
+
+
+@contextmanager
+def _dask_backend(address: str) -> Iterator[Backend]:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise RuntimeError("--scheduler needs dask.distributed: pip install 'bed2d[dask]'") from None
+    try:
+        client = Client(address, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise RuntimeError(f"--scheduler {address}: cannot connect ({exc})") from None
+    with client:
+        workers = max(1, sum(client.nthreads().values()))
+        # pure=False: every submission is its own task (our run keys deduplicate already)
+        executor = client.get_executor(pure=False)
+        yield Backend(executor, workers, lambda obj: client.scatter(obj, broadcast=True, hash=False),
+                      f"dask at {address} ({workers} worker threads)")

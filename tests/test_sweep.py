@@ -1,0 +1,195 @@
+"""Sweeps: the [sweep] table, the same answer in process / pool / Dask, failures as data, resume after SIGKILL."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bed2d.cli import main
+from bed2d.record import RUN_FILE, Run
+from bed2d.spec import ConfigError
+from bed2d.sweep import FAILED_DIR, RUNS_DIR, SweepSpec, load_sweep, read_table, run_drops, run_key, run_sweep
+
+from conftest import tiny_config
+
+SPEC = SweepSpec(seeds=(1,), speeds=3, max_speed=5.0, axes={"bed.friction": (0.3, 0.5)})
+
+
+def sweep_toml(path, spec_lines: str):
+    path.write_text(tiny_config().to_toml() + "\n[sweep]\n" + spec_lines)
+    return path
+
+
+@pytest.mark.parametrize("table, needle", [
+    ({"seeds": []}, "sweep.seeds"),
+    ({"seeds": [1.5]}, "sweep.seeds"),
+    ({"speeds": 0}, "sweep.speeds"),
+    ({"max_speed": 20}, "sweep.max_speed"),
+    ({"heights": [-1.0]}, "sweep.heights"),
+    ({"seedz": [1]}, "did you mean 'seeds'"),
+    ({"axes": {"bed.frction": [0.3]}}, "did you mean 'bed.friction'"),
+    ({"axes": {"bed.friction": []}}, "non-empty list"),
+    ({"axes": {"bed.seed": [1, 2]}}, "use sweep.seeds"),
+])
+def test_sweep_table_errors_name_the_field(table, needle):
+    with pytest.raises(ConfigError, match=needle.replace(".", r"\.").replace("'", ".")):
+        SweepSpec.from_dict(table)
+
+
+def test_axis_values_are_validated_like_any_field():
+    with pytest.raises(ConfigError, match="bed.friction"):
+        SweepSpec(axes={"bed.friction": (0.3, -1.0)}).configs(tiny_config())
+
+
+def test_product_and_nested_tables(tmp_path):
+    path = sweep_toml(tmp_path / "s.toml", "seeds = [1, 2]\nheights = [0.0, 0.1]\n"
+                                           "[sweep.axes.projectile]\ndiameter = [0.010, 0.012]\n")
+    cfg, spec = load_sweep(path)
+    configs = spec.configs(cfg)
+    assert len(configs) == 8 and len({run_key(c) for c in configs}) == 8
+    assert {c.projectile.diameter for c in configs} == {0.010, 0.012}
+    assert cfg.bed.grain_diameter == 0.004  # the rest of the file is the base configuration
+
+
+def test_speeds_scale_with_each_projectile():
+    configs = SweepSpec(seeds=(1,), speeds=2, max_speed=4.0,
+                        axes={"projectile.diameter": (0.007, 0.014)}).configs(tiny_config())
+    tops = {c.projectile.diameter: c.drop.height for c in configs if c.drop.height > 0}
+    assert tops[0.014] == pytest.approx(2 * tops[0.007])  # v0 = 4 sqrt(g D_b): h ~ D_b
+
+
+def test_cli_sweep_bad_input(tmp_path, capsys):
+    bad = sweep_toml(tmp_path / "bad.toml", 'axes = { "projectile.diameter" = [0.012, -1] }\n')
+    assert main(["sweep", "--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "projectile.diameter" in err and err.count("\n") == 1
+    assert main(["sweep", "--out", str(tmp_path / "o")]) == 2
+    assert "--config" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory, cache_dir):
+    out = tmp_path_factory.mktemp("serial")
+    return out, run_sweep(tiny_config(), SPEC, out, workers=1, cache_dir=cache_dir)
+
+
+def _values(runs):
+    return {run_key(r.config): (r.trajectory.z, r.trajectory.v) for r in runs}
+
+
+def _same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k][0], b[k][0])
+        np.testing.assert_array_equal(a[k][1], b[k][1])
+
+
+def test_pool_gives_the_serial_trajectories(serial, tmp_path, cache_dir):
+    out, ref = serial
+    pool = run_sweep(tiny_config(), SPEC, tmp_path, workers=2, cache_dir=cache_dir)
+    assert pool.backend == "2 processes" and pool.computed == 6 and not pool.failed
+    _same(_values(ref.runs), _values(pool.runs))
+    rows = read_table(tmp_path / "runs.csv")
+    assert len(rows) == 6 and {r["bed.friction"] for r in rows} == {"0.3", "0.5"}
+    again = run_sweep(tiny_config(), SPEC, tmp_path, workers=2, cache_dir=cache_dir)
+    assert again.computed == 0 and again.reused == 6
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is in the test extra")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        yield cluster
+
+
+def test_dask_gives_the_serial_runs(serial, dask_cluster, tmp_path, cache_dir):
+    out, ref = serial
+    res = run_sweep(tiny_config(), SPEC, tmp_path, scheduler=dask_cluster.scheduler_address, cache_dir=cache_dir)
+    assert res.backend.startswith("dask") and res.computed == 6 and not res.failed
+    _same(_values(ref.runs), _values(res.runs))
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+    assert strip(read_table(tmp_path / "runs.csv")) == strip(read_table(out / "runs.csv"))
+
+
+def _die_once(marker):
+    """Kill the worker process the first time it runs; succeed the second time."""
+    from pathlib import Path
+    if not Path(marker).exists():
+        Path(marker).write_text("died")
+        os._exit(1)
+    return os.getpid()
+
+
+def test_dask_retries_a_task_whose_worker_died(dask_cluster, tmp_path):
+    from bed2d.executors import open_backend
+    with open_backend(scheduler=dask_cluster.scheduler_address) as backend:
+        assert backend.executor.submit(_die_once, str(tmp_path / "marker")).result(timeout=60) > 0
+    assert (tmp_path / "marker").read_text() == "died"
+
+
+def test_a_drop_that_raises_is_recorded_and_retried(tmp_path, cache_dir, monkeypatch):
+    import bed2d.drop as drop_module
+    real = drop_module.drop
+
+    def flaky(bed, cfg, *a, **k):
+        if cfg.drop.height > 0.1:
+            raise RuntimeError("boom")
+        return real(bed, cfg, *a, **k)
+
+    spec = SweepSpec(seeds=(1,), heights=(0.0, 0.2))
+    monkeypatch.setattr(drop_module, "drop", flaky)
+    res = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
+    assert len(res.runs) == 1 and len(res.failed) == 1 and "RuntimeError: boom" in res.failed[0][1]
+    rows = {r["drop.height"]: r for r in read_table(tmp_path / "runs.csv")}
+    assert rows["0.2"]["status"] == "failed: RuntimeError: boom" and rows["0.0"]["status"] == "ok"
+    assert "Traceback" in (tmp_path / FAILED_DIR / f"{res.failed[0][0]}.txt").read_text()
+    monkeypatch.setattr(drop_module, "drop", real)
+    again = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
+    assert again.computed == 1 and not again.failed and not list((tmp_path / FAILED_DIR).iterdir())
+
+
+def test_numerical_failure_exits_1_and_keeps_going(tmp_path, cache_dir, capsys):
+    path = sweep_toml(tmp_path / "s.toml", "seeds = [1]\nheights = [0.0, 2.0]\n")
+    args = ["sweep", "--config", str(path), "--out", str(tmp_path / "o"), "--quiet", "--no-groups",
+            "--cache-dir", str(cache_dir), "--workers", "1", "--set", "solver.dt=0.002", "--set", "solver.iterations=1"]
+    assert main(args) == 1
+    out = capsys.readouterr().out
+    assert "1 failed" in out or "2 failed" in out
+    assert len(read_table(tmp_path / "o" / "runs.csv")) == 2
+
+
+@pytest.mark.slow
+def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
+    """A sweep killed with SIGKILL loses no finished run; run again, it finishes with each run exactly once."""
+    spec_lines = "seeds = [1, 2]\nspeeds = 4\nmax_speed = 5.0\n"
+    path = sweep_toml(tmp_path / "s.toml", spec_lines)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "bed2d", "sweep", "--config", str(path), "--out", str(out), "--quiet",
+           "--no-groups", "--workers", "2", "--cache-dir", str(cache_dir)]
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / RUNS_DIR).glob(f"*/{RUN_FILE}"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, mid-run
+    proc.wait()
+    done_before = {p.parent.name for p in (out / RUNS_DIR).glob(f"*/{RUN_FILE}")}
+    assert 3 <= len(done_before) < 8, "the sweep must be killed mid-run for this test to mean anything"
+    for key in done_before:
+        Run.load(out / RUNS_DIR / key)  # every finished run is complete and readable
+    assert len(read_table(out / "runs.csv")) >= 0  # the table parses
+
+    assert subprocess.run(cmd, timeout=300).returncode == 0
+    keys = [row["key"] for row in read_table(out / "runs.csv")]
+    assert len(keys) == 8 and len(set(keys)) == 8
+    assert done_before <= set(keys)
+    folders = sorted(p.name for p in (out / RUNS_DIR).iterdir())
+    assert folders == sorted(keys)  # no leftover temporary folders
+    assert not list(out.glob(".*.tmp"))
+    cfg, spec = load_sweep(path)
+    ref = run_drops(spec.configs(cfg), tmp_path / "ref", workers=1, cache_dir=cache_dir)
+    _same(_values(ref.runs), _values([Run.load(out / RUNS_DIR / k) for k in keys]))
