@@ -84,7 +84,7 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
                   PER_DEPTH_REL_TOL * abs(c))
         agree = ci > 0 and abs(ci - c) <= tol
         ok &= agree
-        rows.append(f"{p['depth/D_b']:+.2f} D_b: {ci * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
+        rows.append(f"{abs(p['depth/D_b']):.2f} D_b: {ci * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
     out.append(Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows),
                      f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows),
                      f"each > 0 and within max({PER_DEPTH_SIGMAS:g} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint value"))

@@ -1,0 +1,71 @@
+"""The physics trend suite: `bed2d check` on the default configuration, one test per trend.
+
+The drops (2 bed realizations x 10 impact speeds, about a minute on 2 cores) are
+computed once per test session through the command line, exactly as a user's CI would.
+"""
+
+import json
+
+import pytest
+
+from bed2d.analysis import AnalysisOptions, analyze
+from bed2d.cli import main
+from bed2d.trends import check_trends, format_table
+
+from test_analysis import synthetic_drops
+
+LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
+
+
+@pytest.fixture(scope="session")
+def default_check(tmp_path_factory, cache_dir):
+    out = tmp_path_factory.mktemp("check")
+    code = main(["check", "--out", str(out), "--quiet", "--cache-dir", str(cache_dir)])
+    trends = {t["label"]: t for t in json.loads((out / "check.json").read_text())}
+    return code, trends
+
+
+@pytest.mark.trends
+@pytest.mark.slow
+@pytest.mark.parametrize("label", LABELS)
+def test_default_configuration_trend(default_check, label):
+    _, trends = default_check
+    t = trends[label]
+    assert t["passed"], f"{t['label']} {t['name']}: {t['measured']} (rule: {t['rule']})"
+
+
+@pytest.mark.trends
+@pytest.mark.slow
+def test_check_exit_status_matches_the_table(default_check):
+    code, trends = default_check
+    assert code == (0 if all(t["passed"] for t in trends.values()) else 1)
+
+
+def test_every_trend_passes_on_the_exact_law():
+    res = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=100))
+    trends = check_trends(res.to_json())
+    assert [t.label for t in trends] == LABELS
+    failed = [str(t) for t in trends if not t.passed]
+    assert not failed, failed
+
+
+def test_depth_falling_with_height_fails_with_its_numbers():
+    from dataclasses import replace
+    drops = synthetic_drops(noise=5.0)
+    heights = sorted({d.height for d in drops})
+    flipped = [replace(d, height=heights[::-1][heights.index(d.height)]) for d in drops]
+    trends = {t.label: t for t in check_trends(analyze(flipped, AnalysisOptions(n_bootstrap=50)).to_json())}
+    assert not trends["(a)"].passed and "mean d/D_b by height" in trends["(a)"].measured
+    assert "FAIL" in format_table(list(trends.values()))
+
+
+def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
+    # a projectile of 3 grain diameters: too coarse for the continuum force law
+    from conftest import tiny_config
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_config().to_toml())
+    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--heights", "6", "--quiet",
+                 "--bootstrap", "50", "--cache-dir", str(cache_dir)])
+    out = capsys.readouterr().out
+    assert code == 1 and "FAIL" in out and "(a) " in out and "of 7 passed" in out
+    assert json.loads((tmp_path / "o" / "check.json").read_text())[0]["label"] == "runs"
