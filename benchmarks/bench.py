@@ -2,6 +2,9 @@
 
     python benchmarks/bench.py                 # drop overhead, frame recording, GIF
     python benchmarks/bench.py --reproduce     # also `bed2d reproduce` end to end, fresh and cached beds
+    python benchmarks/bench.py --scaling       # step cost against grain count (about 1k, 4k, 16k), exponent
+    python benchmarks/bench.py --sweep         # drops per minute with 1 and 2 workers, Dask against the pool
+    python benchmarks/bench.py --levers        # spatial hash against pymunk's tree: speed and final depth
 
 Writes benchmarks/results/bench.json and prints a table.
 """
@@ -18,7 +21,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import math
+from dataclasses import replace
+
+import numpy as np
+
 from bed2d.animation import render_gif
+from bed2d.bed import Bed, with_stats
 from bed2d.cache import get_bed
 from bed2d.drop import drop, impact_setup
 from bed2d.spec import Config
@@ -76,20 +85,109 @@ def reproduce_time(fresh: bool) -> dict:
         return {"reproduce_s": time.perf_counter() - start, "fresh_beds": fresh}
 
 
+def tiled_bed(bed: Bed, factor: float) -> Bed:
+    """The settled bed repeated side by side (factor > 1) or cut (factor < 1): N grains ~ factor * N0."""
+    w = bed.spec.width
+    reps = max(1, math.ceil(factor))
+    shift = np.repeat(np.arange(reps) * w, bed.n_grains)
+    pos = np.tile(bed.position, (reps, 1)) + np.column_stack([shift, np.zeros_like(shift)])
+    keep = pos[:, 0] + np.tile(bed.radius, reps) <= factor * w
+    spec = replace(bed.spec, width=factor * w)
+    return with_stats(Bed(spec=spec, solver=bed.solver, radius=np.tile(bed.radius, reps)[keep], position=pos[keep],
+                          angle=np.tile(bed.angle, reps)[keep], velocity=np.tile(bed.velocity, (reps, 1))[keep],
+                          angular_velocity=np.tile(bed.angular_velocity, reps)[keep],
+                          settle_time=bed.settle_time, settle_wall_time=bed.settle_wall_time, settled=bed.settled))
+
+
+def scaling(bed, cfg, factors=(0.42, 1.7, 6.8)) -> dict:
+    """ms per step of the first 300 steps of a drop (h = 0.2 m) on beds of about 1k, 4k and 16k grains."""
+    rows = []
+    for f in (*factors[:1], 1.0, *factors[1:]):
+        b = tiled_bed(bed, f) if f != 1.0 else bed
+        c = cfg.replace(bed={"width": b.spec.width}, drop={"max_time": 300 * cfg.solver.dt})
+        run = drop(b, c)
+        rows.append({"grains": b.n_grains, "steps": run.steps, "ms_per_step": 1e3 * run.wall_time / run.steps})
+    n = np.log([r["grains"] for r in rows])
+    t = np.log([r["ms_per_step"] for r in rows])
+    return {"rows": rows, "exponent": float(np.polyfit(n, t, 1)[0]),
+            "note": "beds of other sizes are the settled default bed tiled side by side (or cut), same fill depth"}
+
+
+def sweep_throughput(cfg, heights=(0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)) -> dict:
+    """Drops per minute for the same 8 drops (cached bed) with 1 and 2 local workers and through Dask."""
+    from bed2d.sweep import SweepSpec, run_sweep
+    spec = SweepSpec(seeds=(cfg.bed.seed,), heights=tuple(heights))
+    out = {}
+
+    def timed(name, **kwargs):
+        with tempfile.TemporaryDirectory() as d:
+            start = time.perf_counter()
+            res = run_sweep(cfg, spec, d, **kwargs)
+            sec = time.perf_counter() - start
+        out[name] = {"seconds": sec, "drops": len(res.runs), "drops_per_minute": 60 * len(res.runs) / sec}
+
+    timed("workers_1", workers=1)
+    timed("workers_2", workers=2)
+    try:
+        from distributed import LocalCluster
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            timed("dask_2", scheduler=cluster.scheduler_address)
+    except ImportError:
+        out["dask_2"] = "dask not installed (pip install 'bed2d[dask]')"
+    out["ratio_2_over_1"] = out["workers_2"]["drops_per_minute"] / out["workers_1"]["drops_per_minute"]
+    if isinstance(out["dask_2"], dict):
+        out["dask_overhead_over_pool"] = out["dask_2"]["seconds"] / out["workers_2"]["seconds"] - 1
+    return out
+
+
+def broadphase_lever(bed, cfg, heights=(0.05, 0.15, 0.3, 0.45)) -> dict:
+    """The same drops on the same settled bed with the spatial hash and with pymunk's default tree."""
+    rows = []
+    for h in heights:
+        row = {"height": h}
+        for name in ("hash", "tree"):
+            c = cfg.replace(drop={"height": h}, solver={"broadphase": name})
+            run = drop(replace(bed, solver=c.solver), c)
+            row[name] = {"ms_per_step": 1e3 * run.wall_time / run.steps, "final_depth": run.summary.final_depth,
+                         "stop_time": run.summary.stop_time}
+        rows.append(row)
+    return {"rows": rows,
+            "speedup_hash_over_tree": float(np.mean([r["tree"]["ms_per_step"] / r["hash"]["ms_per_step"] for r in rows])),
+            "final_depth_rel_change_rms": float(np.sqrt(np.mean(
+                [(r["tree"]["final_depth"] / r["hash"]["final_depth"] - 1) ** 2 for r in rows]))),
+            "note": "drop phase only; both on the bed settled with the hash"}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce` (about 3 minutes)")
+    ap.add_argument("--scaling", action="store_true", help="step cost against grain count (about 2 minutes)")
+    ap.add_argument("--sweep", action="store_true", help="sweep throughput, 1 and 2 workers and Dask (2 minutes)")
+    ap.add_argument("--levers", action="store_true", help="hash against tree broadphase (about 2 minutes)")
+    ap.add_argument("--only", action="store_true", help="skip the default drop and frame benchmarks")
     args = ap.parse_args()
     cfg = Config().replace(drop={"height": 0.2})
     bed, source = get_bed(cfg.bed, cfg.solver)
     out = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
            "config": "default, h = 0.2 m", "grains": bed.n_grains, "bed_settle_wall_s": bed.settle_wall_time,
-           "drop": drop_overhead(bed, cfg), "frames": frames_cost(bed, cfg)}
+           "T_c_steps": math.sqrt(cfg.projectile.diameter / 9.81) / cfg.solver.dt}
+    if not args.only:
+        out["drop"] = drop_overhead(bed, cfg)
+        out["drop"]["s_per_T_c"] = out["drop"]["ms_per_step"] * out["T_c_steps"] / 1e3
+        out["frames"] = frames_cost(bed, cfg)
+    if args.scaling:
+        out["scaling"] = scaling(bed, cfg)
+    if args.sweep:
+        out["sweep"] = sweep_throughput(cfg)
+    if args.levers:
+        out["broadphase"] = broadphase_lever(bed, cfg)
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "bench.json").write_text(json.dumps(out, indent=2) + "\n")
+    name = "bench.json" if not args.only else "bench-" + "-".join(
+        k for k in ("scaling", "sweep", "levers", "reproduce") if getattr(args, k)) + ".json"
+    (RESULTS / name).write_text(json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
 
 

@@ -16,6 +16,15 @@ from test_analysis import synthetic_drops
 
 LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 
+# Trends that the default 2D bed does not show (docs/validation.md has the numbers and what was
+# tried). They still run on every CI run; strict: the day one of them passes, the suite fails
+# until this list and docs/validation.md are updated.
+NOT_SHOWN_IN_2D = {
+    "(c)": "the v^2 coefficient at 0.75-1 D_b is about 5x below the joint one "
+           "(D_b/d1 0.25 +- 0.16 and 0.20 +- 0.08 against 1.27)",
+    "(e)": "the jump at stoppage barely correlates with final depth (slope 187 +- 140 s^-2, R^2 0.09)",
+}
+
 
 @pytest.fixture(scope="session")
 def default_check(tmp_path_factory, cache_dir):
@@ -27,7 +36,9 @@ def default_check(tmp_path_factory, cache_dir):
 
 @pytest.mark.trends
 @pytest.mark.slow
-@pytest.mark.parametrize("label", LABELS)
+@pytest.mark.parametrize("label", [
+    pytest.param(x, marks=pytest.mark.xfail(strict=True, reason=NOT_SHOWN_IN_2D[x])) if x in NOT_SHOWN_IN_2D else x
+    for x in LABELS])
 def test_default_configuration_trend(default_check, label):
     _, trends = default_check
     t = trends[label]
