@@ -106,11 +106,35 @@ def scaling(bed, cfg, factors=(0.42, 1.7, 6.8)) -> dict:
         b = tiled_bed(bed, f) if f != 1.0 else bed
         c = cfg.replace(bed={"width": b.spec.width}, drop={"max_time": 300 * cfg.solver.dt})
         run = drop(b, c)
-        rows.append({"grains": b.n_grains, "steps": run.steps, "ms_per_step": 1e3 * run.wall_time / run.steps})
+        bare = bare_steps(b, c, run.steps)
+        rows.append({"grains": b.n_grains, "steps": run.steps, "ms_per_step": 1e3 * run.wall_time / run.steps,
+                     "bare_ms_per_step": 1e3 * bare / run.steps})
     n = np.log([r["grains"] for r in rows])
-    t = np.log([r["ms_per_step"] for r in rows])
-    return {"rows": rows, "exponent": float(np.polyfit(n, t, 1)[0]),
+    exponent = lambda key: float(np.polyfit(n, np.log([r[key] for r in rows]), 1)[0])
+    return {"rows": rows, "exponent": exponent("ms_per_step"), "bare_exponent": exponent("bare_ms_per_step"),
             "note": "beds of other sizes are the settled default bed tiled side by side (or cut), same fill depth"}
+
+
+def _spin(n: int) -> int:
+    s = 0
+    for i in range(n):
+        s += i * i % 7
+    return s
+
+
+def machine_ceiling(n: int = 20_000_000) -> float:
+    """Speed-up of 2 processes over 1 on pure Python work: what this machine allows at best."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+    start = time.perf_counter()
+    _spin(n), _spin(n)
+    serial = time.perf_counter() - start
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:
+        list(pool.map(_spin, [1, 1]))  # start the workers first
+        start = time.perf_counter()
+        list(pool.map(_spin, [n, n]))
+        parallel = time.perf_counter() - start
+    return serial / parallel
 
 
 def sweep_throughput(cfg, heights=(0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)) -> dict:
@@ -126,6 +150,7 @@ def sweep_throughput(cfg, heights=(0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)) 
             sec = time.perf_counter() - start
         out[name] = {"seconds": sec, "drops": len(res.runs), "drops_per_minute": 60 * len(res.runs) / sec}
 
+    out["machine_ceiling_2_over_1"] = machine_ceiling()
     timed("workers_1", workers=1)
     timed("workers_2", workers=2)
     try:
