@@ -15,7 +15,7 @@ Uncertainties come from a bootstrap over drops (runs resampled with replacement)
 
 >>> from bed2d.analysis import AnalysisOptions
 >>> AnalysisOptions().depths_in_diameters
-(0.0, 0.25, 0.5, 0.75, 1.0)
+(0.25, 0.5, 0.75, 1.0)
 """
 
 from __future__ import annotations
@@ -44,13 +44,17 @@ PAPER_3D = {
 class AnalysisOptions:
     """How the analysis reads the drops.
 
-    depths_in_diameters: fixed depths |z_i| / D_b (the paper: 0-4 cm, i.e. 0-1.6 D_b).
+    depths_in_diameters: fixed depths |z_i| / D_b (the paper: 0-4 cm, i.e. 0-1.6 D_b). The
+        surface, z = 0, is left out by default: there the first collision with the
+        bed dominates, and in a rigid-body solver it depends on the time step (with
+        it, d1 changed by 57 % between dt = 1e-4 and 2.5e-5 s; without it, within
+        noise; docs/validation.md section 3).
     band_in_diameters: half-width of each depth band / D_b (the paper: 0.1 cm = 0.04 D_b).
     acceleration: "kinematic" (dv/dt per step) or "contact" (contact force / m - g).
     min_runs_per_depth: a depth is fitted only if this many drops pass through it.
     """
 
-    depths_in_diameters: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    depths_in_diameters: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     band_in_diameters: float = 0.05
     acceleration: str = "kinematic"
     min_runs_per_depth: int = 4

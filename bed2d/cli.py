@@ -144,13 +144,20 @@ def _analysis_options(p) -> None:
     p.add_argument("--acceleration", choices=("kinematic", "contact"), default="kinematic",
                    help="acceleration from dv/dt (kinematic) or from the summed contact impulses (contact)")
     p.add_argument("--bootstrap", type=int, default=300, help="bootstrap resamples for the intervals")
+    p.add_argument("--depths", type=float, nargs="+", metavar="Z/D_b",
+                   help="fixed depths of the fits in projectile diameters (default: 0.25 0.5 0.75 1)")
 
 
 def _options(args):
     from .analysis import AnalysisOptions
     if args.bootstrap < 10:
         raise UsageError(f"--bootstrap {args.bootstrap}: must be at least 10")
-    return AnalysisOptions(acceleration=args.acceleration, n_bootstrap=args.bootstrap)
+    depths = {}
+    if args.depths is not None:
+        if len(args.depths) < 2 or any(not (0 <= d <= 10) for d in args.depths):
+            raise UsageError(f"--depths {args.depths}: need at least 2 values in [0, 10] (units of D_b)")
+        depths = {"depths_in_diameters": tuple(args.depths)}
+    return AnalysisOptions(acceleration=args.acceleration, n_bootstrap=args.bootstrap, **depths)
 
 
 def _print_paths(paths: dict) -> None:

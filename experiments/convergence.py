@@ -110,6 +110,7 @@ def main() -> None:
     ap.add_argument("--max-speed", type=float, default=7.0, help="in units of sqrt(g D_b)")
     ap.add_argument("--workers", type=int)
     ap.add_argument("--only", nargs="+", help="vary only these fields")
+    ap.add_argument("--depths", type=float, nargs="+", help="fixed depths of the fits / D_b (default: the analysis's)")
     args = ap.parse_args()
     base = load_config(args.config)
     heights = heights_for_speeds(base.projectile.diameter, args.max_speed, args.heights)
@@ -124,7 +125,7 @@ def main() -> None:
     sweep = run_drops(every, args.out, workers=args.workers, progress=Progress())
     from bed2d.sweep import run_key
     by_key = {run_key(r.config): r for r in sweep.runs}
-    options = AnalysisOptions(n_bootstrap=300)
+    options = AnalysisOptions(n_bootstrap=300, **({"depths_in_diameters": tuple(args.depths)} if args.depths else {}))
     rows = []
     for (field, value), cfgs in conditions.items():
         runs = [by_key[run_key(c)] for c in cfgs if run_key(c) in by_key]

@@ -20,8 +20,8 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 # tried). They still run on every CI run; strict: the day one of them passes, the suite fails
 # until this list and docs/validation.md are updated.
 NOT_SHOWN_IN_2D = {
-    "(c)": "the v^2 coefficient at 0.75-1 D_b is about 5x below the joint one "
-           "(D_b/d1 0.25 +- 0.16 and 0.20 +- 0.08 against 1.27)",
+    "(c)": "the v^2 coefficient at 0.75-1 D_b is about 4x below the joint one "
+           "(D_b/d1 0.25 +- 0.16 and 0.20 +- 0.08 against 0.91)",
     "(e)": "the jump at stoppage barely correlates with final depth (slope 187 +- 140 s^-2, R^2 0.09)",
 }
 
