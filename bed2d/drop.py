@@ -98,6 +98,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     body = add_projectile(space, spec, cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
     mass = projectile_mass(spec, cfg.projectile)
     checker = FailureCheck(space, grains, body, radius, bed)
+    freezer = FarGrainFreezer(grains, body, dspec.freeze_beyond * cfg.projectile.diameter, dspec.rest_speed,
+                              checker.reader) if dspec.freeze_beyond > 0 else None
 
     n_max = int(math.ceil(dspec.max_time / dt))
     stride = dspec.record_stride
@@ -138,6 +140,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                 state = state or StepState(space, body, grains, n, n * dt, surface)
                 writer(state)
         reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
+        if freezer is not None and n % CHECK_EVERY == 0 and not reason:
+            freezer.update(depth=surface - (pos.y - radius))
         if reason:
             status = f"failed: {reason}"
             break
@@ -195,6 +199,45 @@ class FailureCheck:
             return (f"contact overlap {deepest:.3g} m exceeds {MAX_OVERLAP_FRACTION} of the smallest "
                     f"grain diameter at step {step}")
         return None
+
+
+class FarGrainFreezer:
+    """Holds still the grains far from the projectile, and lets them move again when it comes near.
+
+    A frozen grain is a kinematic body at rest: it still pushes on its neighbours,
+    but contacts between two frozen grains cost the solver nothing. The reach
+    grows with the penetration depth, so the region around the projectile stays
+    live as it goes down.
+    """
+
+    def __init__(self, grains: list[pymunk.Body], projectile: pymunk.Body, reach: float, slow: float,
+                 reader: BodyReader):
+        self.grains, self.projectile, self.reach, self.slow, self.reader = grains, projectile, reach, slow, reader
+        self.mass = [b.mass for b in grains]
+        self.moment = [b.moment for b in grains]
+        self.frozen = np.zeros(len(grains), dtype=bool)
+
+    def update(self, depth: float) -> None:
+        state = self.reader.read()
+        p = self.projectile.position
+        dist = np.hypot(state["position"][:, 0] - p.x, state["position"][:, 1] - p.y)
+        far = dist > self.reach + max(0.0, depth)
+        slow = np.hypot(state["velocity"][:, 0], state["velocity"][:, 1]) < self.slow
+        freeze = far & slow & ~self.frozen
+        thaw = ~far & self.frozen
+        for i in np.nonzero(freeze)[0]:
+            b = self.grains[i]
+            b.body_type = pymunk.Body.KINEMATIC
+            b.velocity, b.angular_velocity = (0.0, 0.0), 0.0
+        for i in np.nonzero(thaw)[0]:
+            b = self.grains[i]
+            b.body_type = pymunk.Body.DYNAMIC  # a kinematic body has no mass: give it back
+            b.mass, b.moment = self.mass[i], self.moment[i]
+        self.frozen = (self.frozen | freeze) & ~thaw
+
+    @property
+    def n_frozen(self) -> int:
+        return int(self.frozen.sum())
 
 
 def max_overlap(space: pymunk.Space) -> float:

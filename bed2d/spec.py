@@ -177,6 +177,9 @@ class DropSpec(_Spec):
     max_time: float = _spec_field(0.6, _positive("s", "the drop ends at this time after release in any case"))
     record_stride: int = _spec_field(1, _positive("steps", "record every this many steps", int))
     smoothing_time: float = _spec_field(0.004, _positive("s", "window of the smoothed acceleration a_smooth"))
+    freeze_beyond: float = _spec_field(0.0, _non_negative(
+        "D_b", "speed lever, off at 0: grains slower than rest_speed and farther than this many projectile "
+        "diameters plus the penetration depth from the projectile are held still (made kinematic)"))
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@
     python benchmarks/bench.py --reproduce     # also `bed2d reproduce` end to end, fresh and cached beds
     python benchmarks/bench.py --scaling       # step cost against grain count (about 1k, 4k, 16k), exponent
     python benchmarks/bench.py --sweep         # drops per minute with 1 and 2 workers, Dask against the pool
-    python benchmarks/bench.py --levers        # spatial hash against pymunk's tree: speed and final depth
+    python benchmarks/bench.py --levers        # hash vs tree broadphase; freezing far grains: speed and physics
 
 Writes benchmarks/results/bench.json and prints a table.
 """
@@ -183,6 +183,46 @@ def broadphase_lever(bed, cfg, heights=(0.05, 0.15, 0.3, 0.45)) -> dict:
             "note": "drop phase only; both on the bed settled with the hash"}
 
 
+def freeze_lever(cfg, reaches=(2.0, 3.0), seeds=(1, 2), speeds=10) -> dict:
+    """The default drop set with far grains frozen (drop.freeze_beyond) against the same drops without.
+
+    Paired by (seed, height) on the same beds. Wall time is the sum over drops, run on 2 workers.
+    """
+    from bed2d.analysis import analyze
+    from bed2d.sweep import SweepSpec, run_sweep
+    spec = SweepSpec(seeds=tuple(seeds), speeds=speeds)
+
+    def measure(c):
+        with tempfile.TemporaryDirectory() as d:
+            runs = run_sweep(c, spec, d, workers=2).runs
+        runs.sort(key=lambda r: (r.config.bed.seed, r.config.drop.height))
+        j = analyze([r for r in runs if r.ok]).to_json()
+        return {"wall_s": sum(r.wall_time for r in runs), "steps": sum(r.steps for r in runs),
+                "depth": np.array([r.summary.final_depth for r in runs]),
+                "t_stop": np.array([r.summary.stop_time for r in runs]),
+                "d1/D_b": j["drag"]["d1/D_b"], "(k/m)/(g/D_b)": j["friction"]["(k/m)/(g/D_b)"],
+                "ok": sum(r.ok for r in runs)}
+
+    ref = measure(cfg)
+    out = {"reference": {k: v for k, v in ref.items() if k not in ("depth", "t_stop")}, "reaches": []}
+    for reach in reaches:
+        m = measure(cfg.replace(drop={"freeze_beyond": reach}))
+        moving = ref["depth"] > 0
+        rel = m["depth"][moving] / ref["depth"][moving] - 1
+        out["reaches"].append({
+            "freeze_beyond_D_b": reach, "ok": m["ok"],
+            "speedup_per_step": (ref["wall_s"] / ref["steps"]) / (m["wall_s"] / m["steps"]),
+            "speedup_per_drop": ref["wall_s"] / m["wall_s"],
+            "final_depth_mean_change": float(rel.mean()),
+            "final_depth_mean_change_sem": float(rel.std(ddof=1) / math.sqrt(len(rel))),
+            "final_depth_rms_change": float(np.sqrt(np.mean(rel**2))),
+            "t_stop_mean_change": float(np.nanmean(m["t_stop"] / ref["t_stop"] - 1)),
+            "d1_change": m["d1/D_b"] / ref["d1/D_b"] - 1,
+            "k_over_m_change": m["(k/m)/(g/D_b)"] / ref["(k/m)/(g/D_b)"] - 1,
+        })
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce` (about 3 minutes)")
@@ -206,6 +246,7 @@ def main() -> None:
         out["sweep"] = sweep_throughput(cfg)
     if args.levers:
         out["broadphase"] = broadphase_lever(bed, cfg)
+        out["freeze"] = freeze_lever(Config())
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)

@@ -16,7 +16,7 @@ BAD_SETTINGS = [
     "bed.large_fraction=1.5", "bed.size_distribution='normal'", "bed.settle_speed=0",
     "projectile.diameter=0", "projectile.diameter=0.2", "projectile.density=-7800", "projectile.friction=-0.2",
     "projectile.x_offset=1.0", "drop.height=-0.1", "drop.height=nan", "drop.rest_time=0", "drop.max_time=inf",
-    "drop.record_stride=0", "solver.dt=0", "solver.dt=-1e-4", "solver.iterations=0", "solver.iterations=10.5",
+    "drop.record_stride=0", "drop.freeze_beyond=-1", "solver.dt=0", "solver.dt=-1e-4", "solver.iterations=0", "solver.iterations=10.5",
     "solver.collision_slop=0.5", "solver.overlap_relaxation_time=0", "solver.broadphase='octree'",
     "projectile.diamter=0.02", "bedd.width=0.1", "nodot=1",
 ]

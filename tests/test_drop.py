@@ -148,3 +148,33 @@ def test_projectile_detectors(tiny_bed, tiny, position, reason):
     assert run.status.startswith("failed: ") and reason in run.status and "step 5" in run.status
     assert len(run.trajectory) == 5
     assert Run(config=run.config, trajectory=run.trajectory).to_json()["partial"] is True
+
+
+def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
+    import pymunk
+    from bed2d.drop import FarGrainFreezer
+    from bed2d.world import BodyReader, add_grains, add_projectile, make_space
+    space = make_space(tiny.bed, tiny.solver)
+    grains = add_grains(space, tiny.bed, tiny_bed.radius, tiny_bed.position)
+    body = add_projectile(space, tiny.bed, tiny.projectile, (0.005, 0.05), (0.0, 0.0))
+    freezer = FarGrainFreezer(grains, body, reach=0.02, slow=1.0, reader=BodyReader(space, grains))
+    freezer.update(depth=0.0)
+    far = np.hypot(tiny_bed.position[:, 0] - 0.005, tiny_bed.position[:, 1] - 0.05) > 0.02
+    assert freezer.n_frozen == far.sum() > 0
+    assert all((g.body_type == pymunk.Body.KINEMATIC) == f for g, f in zip(grains, far))
+    masses = [g.mass for g in grains]
+    body.position = (tiny.bed.width - 0.005, 0.05)  # the projectile moves away: the other side thaws
+    freezer.update(depth=0.0)
+    for g, f, m in zip(grains, freezer.frozen, masses):
+        assert (g.body_type == pymunk.Body.KINEMATIC) == f
+        if not f:
+            assert g.mass > 0 and g.moment > 0
+    space.step(tiny.solver.dt)
+    assert all(np.isfinite(g.position.x) for g in grains)
+
+
+def test_drop_with_frozen_far_grains_is_deterministic(tiny_bed, tiny):
+    cfg = tiny.replace(drop={"height": 0.1, "freeze_beyond": 0.5})
+    a, b = drop(tiny_bed, cfg), drop(tiny_bed, cfg)
+    assert a.ok and np.array_equal(a.trajectory.z, b.trajectory.z)
+    assert a.summary.final_depth > 0
