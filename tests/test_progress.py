@@ -1,0 +1,44 @@
+"""Progress: a tqdm bar on a terminal, plain lines otherwise, nothing when quiet."""
+
+import io
+
+from bed2d.progress import Progress
+
+
+class Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_plain_lines_when_not_a_terminal():
+    out = io.StringIO()
+    p = Progress(stream=out)
+    p.start("drops", total=3, unit="drop")
+    for _ in range(3):
+        p.update(1)
+    p.close()
+    text = out.getvalue()
+    assert "drops: started" in text and "drops: done in" in text and "\r" not in text
+
+
+def test_bar_with_count_and_rate_on_a_terminal():
+    out = Terminal()
+    p = Progress(stream=out)
+    p.start("drops", total=4, unit="drop")
+    p.update(2)
+    p._bar.refresh()
+    text = out.getvalue()
+    p.close()
+    assert "drops" in text and "2/4" in text  # count
+    assert "drop/s" in text or "s/drop" in text  # rate
+    assert "<" in text  # elapsed<remaining: the ETA
+
+
+def test_quiet_prints_nothing():
+    out = Terminal()
+    p = Progress(stream=out, quiet=True)
+    p.start("drops", total=2)
+    p.update(2)
+    p.message("hello")
+    p.close()
+    assert out.getvalue() == ""
