@@ -101,7 +101,7 @@ def test_pool_gives_the_serial_trajectories(serial, tmp_path, cache_dir):
 
 @pytest.fixture(scope="module")
 def dask_cluster():
-    distributed = pytest.importorskip("distributed", reason="dask.distributed is in the test extra")
+    import distributed  # in the test extra: a missing install fails here rather than skipping
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         yield cluster
