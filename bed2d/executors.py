@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator
 
+CONNECT_TIMEOUT = "10s"
+"""How long to wait for a Dask scheduler before giving up with a one-line error."""
+
 
 class InlineExecutor(Executor):
     """Runs each task at once in this process (one worker: no pickling, easy to debug)."""
@@ -71,7 +74,7 @@ def _dask_backend(address: str) -> Iterator[Backend]:
     except ImportError:
         raise RuntimeError("--scheduler needs dask.distributed: pip install 'bed2d[dask]'") from None
     try:
-        client = Client(address, timeout="10s")
+        client = Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
         raise RuntimeError(f"--scheduler {address}: cannot connect ({exc})") from None
     with client:

@@ -71,6 +71,16 @@ def test_cli_sweep_bad_input(tmp_path, capsys):
     assert "--config" in capsys.readouterr().err
 
 
+def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
+    import bed2d.executors
+    monkeypatch.setattr(bed2d.executors, "CONNECT_TIMEOUT", "1s")
+    path = sweep_toml(tmp_path / "s.toml", "seeds = [1]\nheights = [0.0]\n")
+    assert main(["sweep", "--config", str(path), "--out", str(tmp_path / "o"), "--quiet",
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler tcp://127.0.0.1:1: cannot connect" in err and err.count("\n") == 1
+
+
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("serial")
