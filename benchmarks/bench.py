@@ -228,7 +228,7 @@ def main() -> None:
     ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce` (about 3 minutes)")
     ap.add_argument("--scaling", action="store_true", help="step cost against grain count (about 2 minutes)")
     ap.add_argument("--sweep", action="store_true", help="sweep throughput, 1 and 2 workers and Dask (2 minutes)")
-    ap.add_argument("--levers", action="store_true", help="hash against tree broadphase (about 2 minutes)")
+    ap.add_argument("--levers", action="store_true", help="hash vs tree, freezing far grains (about 7 minutes)")
     ap.add_argument("--only", action="store_true", help="skip the default drop and frame benchmarks")
     args = ap.parse_args()
     cfg = Config().replace(drop={"height": 0.2})
