@@ -250,9 +250,10 @@ def cmd_reproduce(args) -> int:
 
 def _run(fn, *args, **kwargs):
     """A sweep's own errors (no scheduler, a dead worker) as one line, not a traceback."""
+    from .executors import BackendError
     try:
         return fn(*args, **kwargs)
-    except RuntimeError as exc:
+    except BackendError as exc:
         raise UsageError(str(exc)) from None
 
 

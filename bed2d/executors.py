@@ -23,6 +23,10 @@ CONNECT_TIMEOUT = "10s"
 """How long to wait for a Dask scheduler before giving up with a one-line error."""
 
 
+class BackendError(RuntimeError):
+    """The place to run tasks is unusable: no scheduler there, dask not installed, a worker process died."""
+
+
 class InlineExecutor(Executor):
     """Runs each task at once in this process (one worker: no pickling, easy to debug)."""
 
@@ -72,11 +76,11 @@ def _dask_backend(address: str) -> Iterator[Backend]:
     try:
         from distributed import Client
     except ImportError:
-        raise RuntimeError("--scheduler needs dask.distributed: pip install 'bed2d[dask]'") from None
+        raise BackendError("--scheduler needs dask.distributed: pip install 'bed2d[dask]'") from None
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError) as exc:
-        raise RuntimeError(f"--scheduler {address}: cannot connect ({exc})") from None
+        raise BackendError(f"--scheduler {address}: cannot connect ({exc})") from None
     with client:
         workers = max(1, sum(client.nthreads().values()))
         # pure=False: every submission is its own task (our run keys deduplicate already)

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .executors import open_backend
+from .executors import BackendError, open_backend
 from .progress import Progress
 from .record import RUN_FILE, Run, atomic_write
 from .spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
@@ -221,7 +221,7 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
                         progress.message(f"drop {key}: {status}")
                     progress.update(1)
             except BrokenProcessPool:
-                raise RuntimeError("a worker process died (out of memory?); finished drops are stored in "
+                raise BackendError("a worker process died (out of memory?); finished drops are stored in "
                                    f"{out}, run the same sweep again to do the rest") from None
             finally:
                 progress.close()
