@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .executors import BackendError, open_backend
+from .executors import BackendError, default_workers, open_backend
 from .progress import Progress
 from .record import RUN_FILE, Run, atomic_write
 from .spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
@@ -206,8 +206,8 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
     failed: list[tuple[str, str]] = []
     backend_name = "nothing to compute"
     if todo:
-        n = workers if workers else None
-        with open_backend(min(n, len(todo)) if n else None, scheduler) as backend:
+        local = min(workers or default_workers(), len(todo))  # no more processes than drops
+        with open_backend(None if scheduler else local, scheduler) as backend:
             backend_name = backend.name
             beds = prepare_beds(list(todo.values()), backend, cache_dir, progress, use_cache)
             progress.start(f"drops ({backend.name})", total=len(todo), unit="drop")
