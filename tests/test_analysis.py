@@ -87,7 +87,7 @@ def test_needs_enough_drops():
 
 
 def test_analysis_does_not_import_pymunk():
-    code = ("import sys, bed2d.analysis, bed2d.report, bed2d.figures, bed2d.record; "
+    code = ("import sys, bed2d.analysis, bed2d.report, bed2d.figures, bed2d.record, bed2d.trends, bed2d.sweep; "
             "print('pymunk' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
