@@ -215,7 +215,7 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
             try:
                 for fut in as_completed(futures):
                     key = futures[fut]
-                    status = store.put(key, fut.result())
+                    status = store.put(key, _result(fut))
                     if not (status == "ok" or status == "time_limit"):
                         failed.append((key, status))
                         progress.message(f"drop {key}: {status}")
@@ -230,6 +230,16 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
     runs = [Run.load(store.run_dir(k)) for k in store.by_key if store.finished(k)]
     return SweepResult(runs=runs, failed=failed, computed=len(todo), reused=len(store.by_key) - len(todo),
                        backend=backend_name)
+
+
+def _result(fut) -> Run | str:
+    """A task's run, or why it has none: a task lost with its worker (Dask gave up) is a failed drop too."""
+    try:
+        return fut.result()
+    except BrokenProcessPool:
+        raise
+    except Exception as exc:
+        return f"failed: {type(exc).__name__}: {exc}"
 
 
 def simulate(cfg: Config, bed) -> Run | str:
