@@ -99,19 +99,27 @@ def tiled_bed(bed: Bed, factor: float) -> Bed:
                           settle_time=bed.settle_time, settle_wall_time=bed.settle_wall_time, settled=bed.settled))
 
 
+FREEZE_REACH = 3.0
+"""drop.freeze_beyond of the freezing lever [D_b]: the value whose physics change is under 2 %."""
+
+
 def scaling(bed, cfg, factors=(0.42, 1.7, 6.8)) -> dict:
-    """ms per step of the first 300 steps of a drop (h = 0.2 m) on beds of about 1k, 4k and 16k grains."""
+    """ms per step of the first 600 steps of a drop (h = 0.2 m) on beds of about 1k, 4k and 16k grains,
+    without and with far grains frozen."""
     rows = []
     for f in (*factors[:1], 1.0, *factors[1:]):
         b = tiled_bed(bed, f) if f != 1.0 else bed
-        c = cfg.replace(bed={"width": b.spec.width}, drop={"max_time": 300 * cfg.solver.dt})
+        c = cfg.replace(bed={"width": b.spec.width}, drop={"max_time": 600 * cfg.solver.dt})
         run = drop(b, c)
         bare = bare_steps(b, c, run.steps)
+        frozen = drop(b, c.replace(drop={"freeze_beyond": FREEZE_REACH}))
         rows.append({"grains": b.n_grains, "steps": run.steps, "ms_per_step": 1e3 * run.wall_time / run.steps,
-                     "bare_ms_per_step": 1e3 * bare / run.steps})
+                     "bare_ms_per_step": 1e3 * bare / run.steps,
+                     "frozen_ms_per_step": 1e3 * frozen.wall_time / frozen.steps})
     n = np.log([r["grains"] for r in rows])
     exponent = lambda key: float(np.polyfit(n, np.log([r[key] for r in rows]), 1)[0])
     return {"rows": rows, "exponent": exponent("ms_per_step"), "bare_exponent": exponent("bare_ms_per_step"),
+            f"exponent_with_freeze_beyond_{FREEZE_REACH:g}": exponent("frozen_ms_per_step"),
             "note": "beds of other sizes are the settled default bed tiled side by side (or cut), same fill depth"}
 
 
@@ -165,52 +173,39 @@ def sweep_throughput(cfg, heights=(0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)) 
     return out
 
 
-def broadphase_lever(bed, cfg, heights=(0.05, 0.15, 0.3, 0.45)) -> dict:
-    """The same drops on the same settled bed with the spatial hash and with pymunk's default tree."""
-    rows = []
-    for h in heights:
-        row = {"height": h}
-        for name in ("hash", "tree"):
-            c = cfg.replace(drop={"height": h}, solver={"broadphase": name})
-            run = drop(replace(bed, solver=c.solver), c)
-            row[name] = {"ms_per_step": 1e3 * run.wall_time / run.steps, "final_depth": run.summary.final_depth,
-                         "stop_time": run.summary.stop_time}
-        rows.append(row)
-    return {"rows": rows,
-            "speedup_hash_over_tree": float(np.mean([r["tree"]["ms_per_step"] / r["hash"]["ms_per_step"] for r in rows])),
-            "final_depth_rel_change_rms": float(np.sqrt(np.mean(
-                [(r["tree"]["final_depth"] / r["hash"]["final_depth"] - 1) ** 2 for r in rows]))),
-            "note": "drop phase only; both on the bed settled with the hash"}
+def paired_drops(cfg, seeds=(1, 2), speeds=10, bed_from=None):
+    """The default drop set (seeds x impact speeds) on 2 workers: wall time, steps, depths, d1, k/m.
 
-
-def freeze_lever(cfg, reaches=(2.0, 3.0), seeds=(1, 2), speeds=10) -> dict:
-    """The default drop set with far grains frozen (drop.freeze_beyond) against the same drops without.
-
-    Paired by (seed, height) on the same beds. Wall time is the sum over drops, run on 2 workers.
+    bed_from: take the beds settled with this configuration's solver (so that a
+    drop-phase setting such as the broadphase is compared on the very same beds).
     """
     from bed2d.analysis import analyze
+    from bed2d.cache import cache_path, get_bed, save_bed
     from bed2d.sweep import SweepSpec, run_sweep
     spec = SweepSpec(seeds=tuple(seeds), speeds=speeds)
+    with tempfile.TemporaryDirectory() as d:
+        cache = None
+        if bed_from is not None:
+            cache = Path(d) / "cache"
+            for seed in seeds:
+                src = bed_from.replace(bed={"seed": seed})
+                bed, _ = get_bed(src.bed, src.solver)
+                save_bed(replace(bed, solver=cfg.solver), cache_path(src.bed, cfg.solver, cache))
+        runs = run_sweep(cfg, spec, Path(d) / "out", workers=2, cache_dir=cache).runs
+    runs.sort(key=lambda r: (r.config.bed.seed, r.config.drop.height))
+    j = analyze([r for r in runs if r.ok]).to_json()
+    return {"wall_s": sum(r.wall_time for r in runs), "steps": sum(r.steps for r in runs),
+            "depth": np.array([r.summary.final_depth for r in runs]),
+            "t_stop": np.array([r.summary.stop_time for r in runs]),
+            "d1/D_b": j["drag"]["d1/D_b"], "(k/m)/(g/D_b)": j["friction"]["(k/m)/(g/D_b)"],
+            "ok": sum(r.ok for r in runs)}
 
-    def measure(c):
-        with tempfile.TemporaryDirectory() as d:
-            runs = run_sweep(c, spec, d, workers=2).runs
-        runs.sort(key=lambda r: (r.config.bed.seed, r.config.drop.height))
-        j = analyze([r for r in runs if r.ok]).to_json()
-        return {"wall_s": sum(r.wall_time for r in runs), "steps": sum(r.steps for r in runs),
-                "depth": np.array([r.summary.final_depth for r in runs]),
-                "t_stop": np.array([r.summary.stop_time for r in runs]),
-                "d1/D_b": j["drag"]["d1/D_b"], "(k/m)/(g/D_b)": j["friction"]["(k/m)/(g/D_b)"],
-                "ok": sum(r.ok for r in runs)}
 
-    ref = measure(cfg)
-    out = {"reference": {k: v for k, v in ref.items() if k not in ("depth", "t_stop")}, "reaches": []}
-    for reach in reaches:
-        m = measure(cfg.replace(drop={"freeze_beyond": reach}))
-        moving = ref["depth"] > 0
-        rel = m["depth"][moving] / ref["depth"][moving] - 1
-        out["reaches"].append({
-            "freeze_beyond_D_b": reach, "ok": m["ok"],
+def compare(ref: dict, m: dict) -> dict:
+    """Speed-up and physics change of ``m`` against ``ref``, paired drop by drop."""
+    moving = ref["depth"] > 0
+    rel = m["depth"][moving] / ref["depth"][moving] - 1
+    return {"ok": m["ok"],
             "speedup_per_step": (ref["wall_s"] / ref["steps"]) / (m["wall_s"] / m["steps"]),
             "speedup_per_drop": ref["wall_s"] / m["wall_s"],
             "final_depth_mean_change": float(rel.mean()),
@@ -218,8 +213,20 @@ def freeze_lever(cfg, reaches=(2.0, 3.0), seeds=(1, 2), speeds=10) -> dict:
             "final_depth_rms_change": float(np.sqrt(np.mean(rel**2))),
             "t_stop_mean_change": float(np.nanmean(m["t_stop"] / ref["t_stop"] - 1)),
             "d1_change": m["d1/D_b"] / ref["d1/D_b"] - 1,
-            "k_over_m_change": m["(k/m)/(g/D_b)"] / ref["(k/m)/(g/D_b)"] - 1,
-        })
+            "k_over_m_change": m["(k/m)/(g/D_b)"] / ref["(k/m)/(g/D_b)"] - 1}
+
+
+def drop_phase_levers(cfg, reaches=(2.0, FREEZE_REACH)) -> dict:
+    """The default drop set with far grains frozen, and with pymunk's tree, against the default.
+
+    Paired by (seed, height) on the same beds; wall time summed over drops.
+    """
+    ref = paired_drops(cfg)
+    out = {"reference": {k: v for k, v in ref.items() if k not in ("depth", "t_stop")}, "freeze": []}
+    for reach in reaches:
+        out["freeze"].append({"freeze_beyond_D_b": reach,
+                              **compare(ref, paired_drops(cfg.replace(drop={"freeze_beyond": reach})))})
+    out["tree"] = compare(ref, paired_drops(cfg.replace(solver={"broadphase": "tree"}), bed_from=cfg))
     return out
 
 
@@ -245,8 +252,7 @@ def main() -> None:
     if args.sweep:
         out["sweep"] = sweep_throughput(cfg)
     if args.levers:
-        out["broadphase"] = broadphase_lever(bed, cfg)
-        out["freeze"] = freeze_lever(Config())
+        out["drop_phase_levers"] = drop_phase_levers(Config())
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)
