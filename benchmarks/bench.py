@@ -49,13 +49,17 @@ def bare_steps(bed, cfg, steps: int) -> float:
     return time.perf_counter() - start
 
 
-def drop_overhead(bed, cfg) -> dict:
-    run = drop(bed, cfg)
-    bare = bare_steps(bed, cfg, run.steps)
-    run2 = drop(bed, cfg)  # again, to see the noise between identical runs
-    return {"steps": run.steps, "drop_s": run.wall_time, "drop_again_s": run2.wall_time, "bare_s": bare,
-            "ms_per_step": 1e3 * run.wall_time / run.steps,
-            "overhead_over_bare": min(run.wall_time, run2.wall_time) / bare - 1}
+def drop_overhead(bed, cfg, repeats: int = 4) -> dict:
+    """drop() against bare space.step on the same space, interleaved; the minimum of each (timing noise
+    on this shared machine is about 5 %, as large as the effect)."""
+    drops, bares = [], []
+    for _ in range(repeats):
+        run = drop(bed, cfg)
+        drops.append(run.wall_time)
+        bares.append(bare_steps(bed, cfg, run.steps))
+    return {"steps": run.steps, "drop_s": drops, "bare_s": bares,
+            "ms_per_step": 1e3 * min(drops) / run.steps,
+            "overhead_over_bare": min(drops) / min(bares) - 1}
 
 
 def frames_cost(bed, cfg) -> dict:
