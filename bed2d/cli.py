@@ -66,23 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     _analysis_options(p)
     p.set_defaults(func=cmd_analyze)
 
-    p = sub.add_parser("reproduce", help="the main job: beds, drops over a range of heights, analysis, figures")
-    _common(p, seed=False)
-    p.add_argument("--out", type=Path, default=Path("out/reproduce"), metavar="DIR",
-                   help="output folder (default: out/reproduce)")
-    _impact_series(p)
-    _execution(p)
+    p = _series_parser(sub, "reproduce", "the main job: beds, drops over a range of heights, analysis, figures",
+                       "out/reproduce", "output folder")
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF of a mid-range impact")
-    _analysis_options(p)
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("check", help="run the physics trend checks on a configuration; exit 1 if one fails")
-    _common(p, seed=False)
-    p.add_argument("--out", type=Path, default=Path("out/check"), metavar="DIR",
-                   help="where the drops and check.json go (default: out/check); reruns reuse its drops")
-    _impact_series(p)
-    _execution(p)
-    _analysis_options(p)
+    p = _series_parser(sub, "check", "run the physics trend checks on a configuration; exit 1 if one fails",
+                       "out/check", "where the drops and check.json go; reruns reuse its drops")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
@@ -190,6 +180,18 @@ def headline(res) -> str:
             f"d1/D_b = {dr['d1/D_b']:.3g}; k/m = {fr['k_over_m']:.4g} s^-2 "
             f"(68 %: {fr['k_over_m_ci68'][0]:.4g}-{fr['k_over_m_ci68'][1]:.4g}), "
             f"(k/m)/(g/D_b) = {fr['(k/m)/(g/D_b)']:.3g}; from {j['n_drops']} drops")
+
+
+def _series_parser(sub, name: str, help: str, out_default: str, out_help: str):
+    """A command that drops at impact speeds 0..max_speed on a few beds, then analyses them."""
+    p = sub.add_parser(name, help=help)
+    _common(p, seed=False)
+    p.add_argument("--out", type=Path, default=Path(out_default), metavar="DIR",
+                   help=f"{out_help} (default: {out_default})")
+    _impact_series(p)
+    _execution(p)
+    _analysis_options(p)
+    return p
 
 
 def _impact_series(p) -> None:

@@ -98,8 +98,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     body = add_projectile(space, spec, cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
     mass = projectile_mass(spec, cfg.projectile)
     checker = FailureCheck(space, grains, body, radius, bed)
-    freezer = FarGrainFreezer(grains, body, dspec.freeze_beyond * cfg.projectile.diameter, dspec.rest_speed,
-                              checker.reader) if dspec.freeze_beyond > 0 else None
+    freezer = FarGrainFreezer(grains, body, dspec.freeze_beyond * cfg.projectile.diameter,
+                              dspec.rest_speed) if dspec.freeze_beyond > 0 else None
 
     n_max = int(math.ceil(dspec.max_time / dt))
     stride = dspec.record_stride
@@ -141,7 +141,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                 writer(state)
         reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
         if freezer is not None and n % CHECK_EVERY == 0 and not reason:
-            freezer.update(depth=surface - (pos.y - radius))
+            freezer.update(checker.last_state, depth=surface - (pos.y - radius))
         if reason:
             status = f"failed: {reason}"
             break
@@ -170,6 +170,7 @@ class FailureCheck:
     def __init__(self, space: pymunk.Space, grains: list[pymunk.Body], projectile: pymunk.Body,
                  radius: float, bed: Bed):
         self.reader = BodyReader(space, grains)
+        self.last_state: dict[str, np.ndarray] | None = None
         self.space = space
         self.projectile_body = projectile
         self.width = bed.spec.width
@@ -187,7 +188,8 @@ class FailureCheck:
         return None
 
     def grains(self, step: int) -> str | None:
-        pos = self.reader.read()["position"]
+        self.last_state = self.reader.read()  # kept for whoever else needs the grains this step
+        pos = self.last_state["position"]
         if not np.isfinite(pos).all():
             return f"grain position not finite at step {step}"
         x, y = pos[:, 0], pos[:, 1]
@@ -210,15 +212,14 @@ class FarGrainFreezer:
     live as it goes down.
     """
 
-    def __init__(self, grains: list[pymunk.Body], projectile: pymunk.Body, reach: float, slow: float,
-                 reader: BodyReader):
-        self.grains, self.projectile, self.reach, self.slow, self.reader = grains, projectile, reach, slow, reader
+    def __init__(self, grains: list[pymunk.Body], projectile: pymunk.Body, reach: float, slow: float):
+        self.grains, self.projectile, self.reach, self.slow = grains, projectile, reach, slow
         self.mass = [b.mass for b in grains]
         self.moment = [b.moment for b in grains]
         self.frozen = np.zeros(len(grains), dtype=bool)
 
-    def update(self, depth: float) -> None:
-        state = self.reader.read()
+    def update(self, state: dict[str, np.ndarray], depth: float) -> None:
+        """state: the grains' positions and velocities (a BodyReader read of this step)."""
         p = self.projectile.position
         dist = np.hypot(state["position"][:, 0] - p.x, state["position"][:, 1] - p.y)
         far = dist > self.reach + max(0.0, depth)

@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from .spec import G
+
 FAST_SPREAD_MAX = 0.15
 PER_DEPTH_SIGMAS = 2.0
 PER_DEPTH_REL_TOL = 0.5
@@ -91,7 +93,7 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
 
     k, (k_lo, _) = j["friction"]["k_over_m"], j["friction"]["k_over_m_ci95"]
     out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo is not None and k_lo > 0),
-                     f"(k/m)/(g/D_b) = {k * D / 9.81:.3f}, 95 % interval from {k_lo * D / 9.81:.3f}"
+                     f"(k/m)/(g/D_b) = {k * D / G:.3f}, 95 % interval from {k_lo * D / G:.3f}"
                      if k_lo is not None else f"(k/m) = {k:.3g} s^-2, no interval",
                      "k > 0 and the 95 % interval excludes 0"))
 

@@ -157,14 +157,15 @@ def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
     space = make_space(tiny.bed, tiny.solver)
     grains = add_grains(space, tiny.bed, tiny_bed.radius, tiny_bed.position)
     body = add_projectile(space, tiny.bed, tiny.projectile, (0.005, 0.05), (0.0, 0.0))
-    freezer = FarGrainFreezer(grains, body, reach=0.02, slow=1.0, reader=BodyReader(space, grains))
-    freezer.update(depth=0.0)
+    freezer = FarGrainFreezer(grains, body, reach=0.02, slow=1.0)
+    reader = BodyReader(space, grains)
+    freezer.update(reader.read(), depth=0.0)
     far = np.hypot(tiny_bed.position[:, 0] - 0.005, tiny_bed.position[:, 1] - 0.05) > 0.02
     assert freezer.n_frozen == far.sum() > 0
     assert all((g.body_type == pymunk.Body.KINEMATIC) == f for g, f in zip(grains, far))
     masses = [g.mass for g in grains]
     body.position = (tiny.bed.width - 0.005, 0.05)  # the projectile moves away: the other side thaws
-    freezer.update(depth=0.0)
+    freezer.update(reader.read(), depth=0.0)
     for g, f, m in zip(grains, freezer.frozen, masses):
         assert (g.body_type == pymunk.Body.KINEMATIC) == f
         if not f:
