@@ -12,7 +12,7 @@ import json
 import os
 import time
 import warnings
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from importlib import metadata
 from pathlib import Path
 
@@ -105,3 +105,22 @@ def get_bed(spec: BedSpec, solver: SolverSpec, cache_dir: Path | None = None, us
         except OSError as exc:
             warnings.warn(f"could not write bed cache {path}: {exc}", stacklevel=2)
     return bed, "built"
+
+
+def share_beds(configs, settled_with: SolverSpec, into: Path, cache_dir: Path | None = None) -> None:
+    """Put into the cache folder ``into`` the beds that ``settled_with`` settles, under each config's solver.
+
+    Drops of ``configs`` run with ``cache_dir=into`` then start from the very same
+    grains as drops with ``settled_with``: what differs is the drop phase alone
+    (its time step or iterations), not the bed realization. The entries claim a
+    solver that did not settle them, so ``into`` must be a folder of its own,
+    never the default cache.
+    """
+    into = Path(into)
+    if into.resolve() == Path(cache_dir or default_cache_dir()).resolve():
+        raise ValueError(f"into = {str(into)!r}: must not be the bed cache itself")
+    for cfg in configs:
+        target = cache_path(cfg.bed, cfg.solver, into)
+        if not target.exists():
+            bed, _ = get_bed(cfg.bed, settled_with, cache_dir)
+            save_bed(replace(bed, solver=cfg.solver), target)

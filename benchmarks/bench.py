@@ -247,17 +247,14 @@ def paired_drops(cfg, seeds=(1, 2), speeds=10, bed_from=None):
     drop-phase setting such as the broadphase is compared on the very same beds).
     """
     from bed2d.analysis import analyze
-    from bed2d.cache import cache_path, get_bed, save_bed
+    from bed2d.cache import share_beds
     from bed2d.sweep import SweepSpec, run_sweep
     spec = SweepSpec(seeds=tuple(seeds), speeds=speeds)
     with tempfile.TemporaryDirectory() as d:
         cache = None
         if bed_from is not None:
             cache = Path(d) / "cache"
-            for seed in seeds:
-                src = bed_from.replace(bed={"seed": seed})
-                bed, _ = get_bed(src.bed, src.solver)
-                save_bed(replace(bed, solver=cfg.solver), cache_path(src.bed, cfg.solver, cache))
+            share_beds(spec.configs(cfg), bed_from.solver, cache)
         runs = run_sweep(cfg, spec, Path(d) / "out", workers=2, cache_dir=cache).runs
     runs.sort(key=lambda r: (r.config.bed.seed, r.config.drop.height))
     j = analyze([r for r in runs if r.ok]).to_json()

@@ -4,7 +4,7 @@ import warnings
 import numpy as np
 import pytest
 
-from bed2d.cache import cache_path, get_bed
+from bed2d.cache import cache_path, get_bed, share_beds
 from conftest import tiny_config
 
 
@@ -55,3 +55,18 @@ def test_bad_cache_entry_is_rebuilt_with_a_warning(tmp_path, tiny, tiny_bed, cac
 def test_another_seed_is_another_bed(tiny, tiny_bed, cache_dir):
     other, _ = get_bed(tiny_config(bed={"seed": 2}).bed, tiny.solver, cache_dir=cache_dir)
     assert other.n_grains != tiny_bed.n_grains or not np.array_equal(other.radius, tiny_bed.radius)
+
+
+def test_shared_beds_carry_the_same_grains_under_another_solver(tmp_path, tiny, tiny_bed, cache_dir):
+    finer = tiny.replace(solver={"iterations": 30})
+    share_beds([finer], tiny.solver, tmp_path / "shared", cache_dir=cache_dir)
+    bed, source = get_bed(finer.bed, finer.solver, cache_dir=tmp_path / "shared")
+    assert source == "cache"
+    assert bed.solver == finer.solver
+    np.testing.assert_array_equal(bed.position, tiny_bed.position)
+    np.testing.assert_array_equal(bed.radius, tiny_bed.radius)
+
+
+def test_shared_beds_never_go_into_the_bed_cache_itself(tiny, cache_dir):
+    with pytest.raises(ValueError, match="into = .*must not be the bed cache itself"):
+        share_beds([tiny.replace(solver={"iterations": 30})], tiny.solver, cache_dir, cache_dir=cache_dir)

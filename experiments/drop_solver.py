@@ -1,0 +1,155 @@
+"""The drop phase's solver settings on the very same beds: what moves d1, k/m and the depth drift.
+
+    python experiments/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
+                                      [--arms iterations_60 dt_2.5e-5 ...]
+
+The convergence study and the ensembles change a solver setting for the whole
+run, so each arm settles beds of its own and bed noise enters every
+comparison. Here every arm drops onto the beds the default solver settled
+(bed2d.cache.share_beds): the arms differ in the drop phase alone, and each
+realization is compared with itself. Per realization the ratio of D_b/d1 and of
+k/m to the reference arm is taken; the table gives their geometric mean with
+its standard error over realizations. The depth drift (v^2 coefficient of the
+deeper fixed depths over the shallower ones) and the per-depth coefficients
+are fitted on all drops of an arm, with a 95 % interval from resampling whole
+realizations (the same ones in every arm).
+
+Writes ``drop_solver.csv`` and ``drop_solver.md`` in --out; finished drops are
+kept, so a second run only adds what is missing. About 10 minutes per arm and
+16 seeds on 2 cores at 60 iterations, 20 at dt = 2.5e-5 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bed2d.analysis import AnalysisOptions, analyze, depth_drift, per_depth_fits
+from bed2d.cache import share_beds
+from bed2d.progress import Progress
+from bed2d.record import atomic_write
+from bed2d.spec import G, Config, load_config
+from bed2d.sweep import SweepSpec, run_sweep
+
+ARMS = {
+    "iterations_15": {"iterations": 15},
+    "iterations_30": {"iterations": 30},
+    "iterations_60": {"iterations": 60},
+    "iterations_120": {"iterations": 120},
+    "dt_5e-5": {"dt": 5e-5},
+    "dt_2.5e-5": {"dt": 2.5e-5},
+    "dt_2.5e-5_iterations_15": {"dt": 2.5e-5, "iterations": 15},
+}
+"""Drop-phase solver settings compared with the configuration as given ("reference"), on its beds."""
+
+N_RESAMPLES = 400
+
+
+def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | None):
+    cfg = base.replace(solver=ARMS[name]) if name != "reference" else base
+    cache = None
+    if name != "reference":
+        cache = out / "beds" / name
+        share_beds(spec.configs(cfg), base.solver, cache)
+    sweep = run_sweep(cfg, spec, out / name, workers=workers, cache_dir=cache, progress=Progress())
+    # intervals come from resampling realizations here, not from the analysis bootstrap over drops
+    return analyze([r for r in sweep.runs if r.ok], AnalysisOptions(n_bootstrap=20))
+
+
+def per_depth_by_realization(res, picks: np.ndarray) -> np.ndarray:
+    """Per-depth v^2 coefficients of the drops of the realizations ``picks`` (with repeats)."""
+    seeds = np.array([d.seed for d in res.drops])
+    idx = np.concatenate([np.nonzero(np.isin(res.points.run, np.nonzero(seeds == s)[0]))[0] for s in picks])
+    return np.array([p["c"] for p in per_depth_fits(res.points.subset(idx), len(res.depths))])
+
+
+def summarize(name: str, res, ref, rng_seed: int = 0) -> dict:
+    d = res.diameter
+    real, real_ref = res.realizations, ref.realizations
+    common = sorted(set(real["seed"]) & set(real_ref["seed"]))
+
+    def by_seed(r, key):
+        return np.array([r[key][r["seed"].index(s)] for s in common])
+
+    row = {"arm": name, "solver": ARMS.get(name, {}), "n_drops": len(res.drops), "n_realizations": len(common)}
+    for key, label, scale in (("c", "D_b/d1", d), ("k_over_m", "(k/m)/(g/D_b)", d / G)):
+        x, x0 = by_seed(real, key), by_seed(real_ref, key)
+        ok = (x > 0) & (x0 > 0)
+        log_ratio = np.log(x[ok] / x0[ok])
+        row[label] = float(np.mean(x) * scale)
+        row[f"{label}_se"] = float(np.std(x, ddof=1) / math.sqrt(len(x)) * scale)
+        row[f"{label}_ratio"] = float(np.exp(log_ratio.mean())) if ok.any() else float("nan")
+        row[f"{label}_ratio_se"] = float(log_ratio.std(ddof=1) / math.sqrt(ok.sum())) if ok.sum() > 2 else float("nan")
+    c = np.array([p["c"] for p in res.per_depth])
+    row["per_depth_D_b/d1"] = (c * d).tolist()
+    row["depth_drift"] = float(depth_drift(c))
+    rng = np.random.default_rng(rng_seed)
+    drifts = [float(depth_drift(per_depth_by_realization(res, rng.choice(common, len(common)))))
+              for _ in range(N_RESAMPLES)]
+    row["depth_drift_ci95"] = np.nanpercentile(drifts, [2.5, 97.5]).tolist()
+    depth = {(x.seed, x.height): x.final_depth for x in res.drops}
+    depth0 = {(x.seed, x.height): x.final_depth for x in ref.drops}
+    rel = np.array([depth[k] / depth0[k] - 1 for k in depth if k in depth0 and depth0[k] > 0])
+    row["final_depth_change"] = float(rel.mean())
+    row["final_depth_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
+    return row
+
+
+def to_markdown(rows: list[dict], depths, seeds) -> str:
+    head = ", ".join(f"{z:g}" for z in depths)
+    lines = ["# Drop-phase solver settings on the same beds", "",
+             f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} realizations); every arm drops onto the beds the "
+             "default solver settled. Ratios are geometric means over realizations of the arm's value over "
+             "the reference's, +- their standard error (relative); the drift interval resamples realizations.", "",
+             f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference | (k/m)/(g/D_b) | ratio | D_b/d1 at {head} D_b "
+             "| deep/shallow [95 %] | final depth change |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = r["depth_drift_ci95"]
+        lines.append(
+            f"| {r['arm']} | {r['n_drops']} | {r['D_b/d1']:.2f} +- {r['D_b/d1_se']:.2f} | "
+            f"{r['D_b/d1_ratio']:.2f} +- {r['D_b/d1_ratio_se']:.0%} | {r['(k/m)/(g/D_b)']:.2f} +- "
+            f"{r['(k/m)/(g/D_b)_se']:.2f} | {r['(k/m)/(g/D_b)_ratio']:.2f} +- {r['(k/m)/(g/D_b)_ratio_se']:.0%} | "
+            + ", ".join(f"{x:.2f}" for x in r["per_depth_D_b/d1"])
+            + f" | {r['depth_drift']:.2f} [{lo:.2f}, {hi:.2f}] | {r['final_depth_change']:+.1%} +- "
+            f"{r['final_depth_change_se']:.1%} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("experiments/output/drop_solver"))
+    ap.add_argument("--config", help="TOML configuration (default: the embedded one)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(17, 33)))
+    ap.add_argument("--heights", type=int, default=8)
+    ap.add_argument("--arms", nargs="+", default=["iterations_15", "iterations_120", "dt_2.5e-5"], choices=list(ARMS))
+    ap.add_argument("--workers", type=int)
+    args = ap.parse_args()
+    if len(args.seeds) < 3:
+        ap.error(f"--seeds: need at least 3 realizations for standard errors, got {len(args.seeds)}")
+    base = load_config(args.config)
+    spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
+    ref = run_arm(base, "reference", spec, args.out, args.workers)
+    rows = [summarize("reference", ref, ref)]
+    for name in args.arms:
+        if base.replace(solver=ARMS[name]).solver == base.solver:
+            print(f"arm {name}: the same solver as the reference, skipped")
+            continue
+        rows.append(summarize(name, run_arm(base, name, spec, args.out, args.workers), ref))
+    flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v) for k, v in r.items() if k != "solver"}
+            | {"solver": ";".join(f"{k}={v}" for k, v in r["solver"].items())} for r in rows]
+    with atomic_write(args.out / "drop_solver.csv") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(flat[0]))
+        w.writeheader()
+        w.writerows(flat)
+    text = to_markdown(rows, ref.options.depths_in_diameters, args.seeds)
+    with atomic_write(args.out / "drop_solver.md") as fh:
+        fh.write(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
