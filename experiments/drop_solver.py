@@ -1,7 +1,7 @@
 """The drop phase's solver settings on the very same beds: what moves d1, k/m and the depth drift.
 
     python experiments/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
-                                      [--arms iterations_60 dt_2.5e-5 ...]
+                                      [--arms iterations_60 dt_2.5e-5 ...] [--depths 0.5 0.75 1 1.25]
 
 The convergence study and the ensembles change a solver setting for the whole
 run, so each arm settles beds of its own and bed noise enters every
@@ -14,9 +14,11 @@ deeper fixed depths over the shallower ones) and the per-depth coefficients
 are fitted on all drops of an arm, with a 95 % interval from resampling whole
 realizations (the same ones in every arm).
 
-Writes ``drop_solver.csv`` and ``drop_solver.md`` in --out; finished drops are
-kept, so a second run only adds what is missing. About 10 minutes per arm and
-16 seeds on 2 cores at 60 iterations, 20 at dt = 2.5e-5 s.
+Writes ``drop_solver_depths_<depths>.csv`` and ``.md`` in --out; finished drops
+are kept, so a second run only adds what is missing (and a run with other
+--depths only analyses again). Cost per drop against the default 15
+iterations: 1.8x at 30 iterations, 2.7x at 60, 5.2x at 120, 3.7x at dt =
+2.5e-5 s; 128 drops at 60 iterations take about 13 minutes on 2 cores.
 """
 
 from __future__ import annotations
@@ -49,7 +51,7 @@ ARMS = {
 N_RESAMPLES = 400
 
 
-def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | None):
+def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | None, depths=None):
     cfg = base.replace(solver=ARMS[name]) if name != "reference" else base
     cache = None
     if name != "reference":
@@ -57,7 +59,8 @@ def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | 
         share_beds(spec.configs(cfg), base.solver, cache)
     sweep = run_sweep(cfg, spec, out / name, workers=workers, cache_dir=cache, progress=Progress())
     # intervals come from resampling realizations here, not from the analysis bootstrap over drops
-    return analyze([r for r in sweep.runs if r.ok], AnalysisOptions(n_bootstrap=20))
+    opts = AnalysisOptions(n_bootstrap=20, **({"depths_in_diameters": tuple(depths)} if depths else {}))
+    return analyze([r for r in sweep.runs if r.ok], opts)
 
 
 def per_depth_by_realization(res, picks: np.ndarray) -> np.ndarray:
@@ -126,27 +129,30 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(17, 33)))
     ap.add_argument("--heights", type=int, default=8)
     ap.add_argument("--arms", nargs="+", default=["iterations_15", "iterations_120", "dt_2.5e-5"], choices=list(ARMS))
+    ap.add_argument("--depths", type=float, nargs="+", metavar="Z/D_b",
+                    help="fixed depths of the fits in projectile diameters (default: the analysis default)")
     ap.add_argument("--workers", type=int)
     args = ap.parse_args()
     if len(args.seeds) < 3:
         ap.error(f"--seeds: need at least 3 realizations for standard errors, got {len(args.seeds)}")
     base = load_config(args.config)
     spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
-    ref = run_arm(base, "reference", spec, args.out, args.workers)
+    ref = run_arm(base, "reference", spec, args.out, args.workers, args.depths)
     rows = [summarize("reference", ref, ref)]
     for name in args.arms:
         if base.replace(solver=ARMS[name]).solver == base.solver:
             print(f"arm {name}: the same solver as the reference, skipped")
             continue
-        rows.append(summarize(name, run_arm(base, name, spec, args.out, args.workers), ref))
+        rows.append(summarize(name, run_arm(base, name, spec, args.out, args.workers, args.depths), ref))
     flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v) for k, v in r.items() if k != "solver"}
             | {"solver": ";".join(f"{k}={v}" for k, v in r["solver"].items())} for r in rows]
-    with atomic_write(args.out / "drop_solver.csv") as fh:
+    tag = "_".join(f"{z:g}" for z in ref.options.depths_in_diameters)
+    with atomic_write(args.out / f"drop_solver_depths_{tag}.csv") as fh:
         w = csv.DictWriter(fh, fieldnames=list(flat[0]))
         w.writeheader()
         w.writerows(flat)
     text = to_markdown(rows, ref.options.depths_in_diameters, args.seeds)
-    with atomic_write(args.out / "drop_solver.md") as fh:
+    with atomic_write(args.out / f"drop_solver_depths_{tag}.md") as fh:
         fh.write(text)
     print(text)
 
