@@ -34,7 +34,7 @@ from bed2d.analysis import AnalysisOptions, analyze, depth_drift, per_depth_fits
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
-from bed2d.spec import G, Config, load_config
+from bed2d.spec import G, Config, ConfigError, load_config
 from bed2d.sweep import SweepSpec, run_sweep
 
 ARMS = {
@@ -128,15 +128,21 @@ def main() -> None:
     ap.add_argument("--config", help="TOML configuration (default: the embedded one)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(17, 33)))
     ap.add_argument("--heights", type=int, default=8)
-    ap.add_argument("--arms", nargs="+", default=["iterations_15", "iterations_120", "dt_2.5e-5"], choices=list(ARMS))
+    ap.add_argument("--arms", nargs="+", default=["iterations_30", "iterations_60", "iterations_120", "dt_2.5e-5"],
+                    choices=list(ARMS))
     ap.add_argument("--depths", type=float, nargs="+", metavar="Z/D_b",
                     help="fixed depths of the fits in projectile diameters (default: the analysis default)")
     ap.add_argument("--workers", type=int)
     args = ap.parse_args()
     if len(args.seeds) < 3:
         ap.error(f"--seeds: need at least 3 realizations for standard errors, got {len(args.seeds)}")
-    base = load_config(args.config)
-    spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
+    try:  # bad input: one line, before any drop is run
+        base = load_config(args.config)
+        spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
+        if args.depths:
+            AnalysisOptions(depths_in_diameters=tuple(args.depths))
+    except (ConfigError, ValueError) as exc:
+        ap.error(str(exc))
     ref = run_arm(base, "reference", spec, args.out, args.workers, args.depths)
     rows = [summarize("reference", ref, ref)]
     for name in args.arms:
