@@ -23,7 +23,8 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 NOT_SHOWN_IN_2D = {
     "(c)": "the v^2 coefficient at 0.75-1 D_b is 3-4x below the one at 0.25-0.5 D_b "
            "(deep/shallow half 0.27, 95 % interval 0.15-0.40; D_b/d1 0.45 +- 0.10 and 0.21 +- 0.12 "
-           "against 1.14 and 1.31)",
+           "against 1.14 and 1.31); on the same beds 60 solver iterations remove that fall, but single "
+           "depths still scatter beyond the rule (docs/validation.md 1c)",
 }
 
 
