@@ -95,3 +95,18 @@ def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
     out = capsys.readouterr().out
     assert code == 1 and "FAIL" in out and "(a) " in out and "of 7 passed" in out
     assert json.loads((tmp_path / "o" / "check.json").read_text())[0]["label"] == "runs"
+
+
+def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).parents[1] / "experiments" / "check_reliability.py"
+    spec = importlib.util.spec_from_file_location("check_reliability", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.seed_groups([5, 1, 3, 2, 4, 1, 7], 2) == [(1, 2), (3, 4), (5, 7)]
+    assert module.seed_groups([1, 2], 3) == []
+    rows = module.check_groups(synthetic_drops(noise=5.0, seeds=(0, 1, 2, 3, 4)), 2, AnalysisOptions(n_bootstrap=50))
+    assert [r["seeds"] for r in rows] == ["0-1", "2-3"]  # seed 4 is a remainder
+    assert all(r[x] for r in rows for x in LABELS), [r["measured"] for r in rows]
+    assert "2 of 2" in module.to_markdown(rows, ["synthetic"])
