@@ -7,9 +7,12 @@ The convergence study and the ensembles change a solver setting for the whole
 run, so each arm settles beds of its own and bed noise enters every
 comparison. Here every arm drops onto the beds the default solver settled
 (bed2d.cache.share_beds): the arms differ in the drop phase alone, and each
-realization is compared with itself. Per realization the ratio of D_b/d1 and of
-k/m to the reference arm is taken; the table gives their geometric mean with
-its standard error over realizations. The depth drift (v^2 coefficient of the
+realization is compared with itself. The ratio of D_b/d1 and of k/m to the
+reference arm is taken of the fits pooled over all realizations (what a user's
+pooled analysis gets), with a 95 % interval from resampling whole realizations,
+the same picks in both arms; and per realization, as the geometric mean of each
+one's ratio with its standard error (noisier: one bed's d1 scatters by about
+40 %). The depth drift (v^2 coefficient of the
 deeper fixed depths over the shallower ones) and the per-depth coefficients
 are fitted on all drops of an arm, with errors and a 95 % interval from
 resampling whole realizations (the same ones in every arm), and a chi^2 of the
@@ -33,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import AnalysisOptions, analyze, depth_drift
+from bed2d.analysis import AnalysisOptions, analyze, depth_drift, joint_fit
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -83,6 +86,7 @@ def summarize(name: str, res, ref) -> dict:
         row[f"{label}_se"] = float(np.std(x, ddof=1) / math.sqrt(len(x)) * scale)
         row[f"{label}_ratio"] = float(np.exp(log_ratio.mean())) if ok.any() else float("nan")
         row[f"{label}_ratio_se"] = float(log_ratio.std(ddof=1) / math.sqrt(ok.sum())) if ok.sum() > 2 else float("nan")
+    row.update(pooled_ratios(res, ref, common))
     c = np.array([p["c"] for p in res.per_depth])
     std = np.array(res.realizations["per_depth_c_std"])
     row["per_depth_D_b/d1"] = (c * d).tolist()
@@ -98,6 +102,39 @@ def summarize(name: str, res, ref) -> dict:
     return row
 
 
+class PooledFit:
+    """Pooled D_b/d1 and (k/m)/(g/D_b) of an arm's drops on any multiset of its seeds (a resample)."""
+
+    def __init__(self, res):
+        self.res = res
+        seed = np.array([d.seed for d in res.drops])
+        self.rows = {s: np.nonzero(seed[res.points.run] == s)[0] for s in np.unique(seed)}
+        # k/m = sum s (a + g - c v^2) / sum s^2 over the moving samples: per seed sums, any c
+        self.sums = {s: np.sum([[np.sum(-d.z[m] * (d.a_smooth[m] + G)), np.sum(-d.z[m] * d.v[m] ** 2),
+                                 np.sum(d.z[m] ** 2)] for d in res.drops if d.seed == s
+                                for m in [d.moving]], axis=0) for s in self.rows}
+
+    def __call__(self, seeds) -> tuple[float, float]:
+        idx = np.concatenate([self.rows[s] for s in seeds])
+        c = joint_fit(self.res.points.subset(idx), len(self.res.depths))["c"]
+        sf, sv2, ss = np.sum([self.sums[s] for s in seeds], axis=0)
+        return c * self.res.diameter, (sf - c * sv2) / ss * self.res.diameter / G
+
+
+def pooled_ratios(res, ref, seeds, n_resamples: int = N_RESAMPLES) -> dict:
+    """Arm over reference of the pooled D_b/d1 and k/m on the same seeds, with a 95 % interval from
+    resampling whole realizations (the same picks in both arms, so the beds' own noise drops out)."""
+    arm, base = PooledFit(res), PooledFit(ref)
+    rng = np.random.default_rng(0)
+    picks = [seeds] + [list(rng.choice(seeds, len(seeds))) for _ in range(n_resamples)]
+    ratio = np.array([np.divide(arm(p), base(p)) for p in picks])
+    out = {}
+    for j, label in enumerate(("D_b/d1", "(k/m)/(g/D_b)")):
+        out[f"{label}_pooled_ratio"] = float(ratio[0, j])
+        out[f"{label}_pooled_ratio_ci95"] = np.percentile(ratio[1:, j], [2.5, 97.5]).tolist()
+    return out
+
+
 def constancy_chi2(c: np.ndarray, std: np.ndarray) -> tuple[float, int]:
     """chi^2 of the per-depth coefficients about their weighted mean, and its degrees of freedom.
 
@@ -111,21 +148,30 @@ def constancy_chi2(c: np.ndarray, std: np.ndarray) -> tuple[float, int]:
     return float(np.sum(w * (c[ok] - mean) ** 2)), int(ok.sum() - 1)
 
 
+def _ratio(row: dict, label: str) -> str:
+    lo, hi = row[f"{label}_pooled_ratio_ci95"]
+    return (f"{row[f'{label}_pooled_ratio']:.2f} [{lo:.2f}, {hi:.2f}]; "
+            f"{row[f'{label}_ratio']:.2f} +- {row[f'{label}_ratio_se']:.0%}")
+
+
 def to_markdown(rows: list[dict], depths, seeds) -> str:
     head = ", ".join(f"{z:g}" for z in depths)
     lines = ["# Drop-phase solver settings on the same beds", "",
              f"Seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} realizations); every arm drops onto the beds the "
-             "default solver settled. Ratios are geometric means over realizations of the arm's value over "
-             "the reference's, +- their standard error (relative); the drift interval resamples realizations.", "",
-             f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference | (k/m)/(g/D_b) | ratio | D_b/d1 at {head} D_b "
+             "default solver settled. Ratios to the reference: of the fits pooled over all realizations, with a "
+             "95 % interval from resampling whole realizations (the same picks in both arms); and the geometric "
+             "mean over realizations of each one's ratio, +- its standard error (relative). The drift interval "
+             "resamples realizations.", "",
+             f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference: pooled [95 %]; per realization | "
+             f"(k/m)/(g/D_b) | ratio: pooled [95 %]; per realization | D_b/d1 at {head} D_b "
              "(+- over realizations) | chi^2 / dof of one value at every depth (p) | deep/shallow [95 %] "
              "| final depth change |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["depth_drift_ci95"]
         lines.append(
             f"| {r['arm']} | {r['n_drops']} | {r['D_b/d1']:.2f} +- {r['D_b/d1_se']:.2f} | "
-            f"{r['D_b/d1_ratio']:.2f} +- {r['D_b/d1_ratio_se']:.0%} | {r['(k/m)/(g/D_b)']:.2f} +- "
-            f"{r['(k/m)/(g/D_b)_se']:.2f} | {r['(k/m)/(g/D_b)_ratio']:.2f} +- {r['(k/m)/(g/D_b)_ratio_se']:.0%} | "
+            f"{_ratio(r, 'D_b/d1')} | {r['(k/m)/(g/D_b)']:.2f} +- "
+            f"{r['(k/m)/(g/D_b)_se']:.2f} | {_ratio(r, '(k/m)/(g/D_b)')} | "
             + ", ".join(f"{x:.2f} +- {e:.2f}" for x, e in zip(r["per_depth_D_b/d1"], r["per_depth_D_b/d1_std"]))
             + f" | {r['depth_chi2']:.1f} / {r['depth_chi2_dof']} ({stats.chi2.sf(r['depth_chi2'], r['depth_chi2_dof']):.3f})"
             + f" | {r['depth_drift']:.2f} [{lo:.2f}, {hi:.2f}] | {r['final_depth_change']:+.1%} +- "
