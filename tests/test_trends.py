@@ -24,8 +24,9 @@ NOT_SHOWN_IN_2D = {
     "(c)": "single fixed depths scatter beyond the rule on these 48 drops: D_b/d1 0.41, 0.53, 0.16, 1.03 "
            "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 3 errors over realizations high), though "
            "there is no drift (deep/shallow half 1.26, 95 % interval 0.73-2.25); on 256 drops the "
-           "coefficient is flat from 0.5 to 1.5 D_b but for a band near 1.25 D_b, which 120 iterations "
-           "remove while another depth goes off: a solver feature (docs/validation.md 1d)",
+           "coefficient is flat from 0.5 to 1.5 D_b but for a band near 1.25 D_b; single depths follow a pattern "
+           "common to all beds that moves with the iteration count, not with dt, and (c) passes on 3 of 5 "
+           "sets of 48 drops (docs/validation.md 1d, 1e)",
 }
 
 
