@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -86,6 +86,12 @@ def pour_positions(spec: BedSpec, diameters: np.ndarray, rng: np.random.Generato
     slack = (cell - diameters) / 2
     x = x + rng.uniform(-1, 1, len(i)) * slack
     return np.column_stack([x, y])
+
+
+def settling_fields(solver: SolverSpec) -> dict:
+    """The solver settings a settled bed depends on: all but the drop phase's ``iterations``
+    (settling runs with ``settle_iterations``), so drops with any iteration count share one bed."""
+    return {k: v for k, v in asdict(solver).items() if k != "iterations"}
 
 
 def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:

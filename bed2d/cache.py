@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bed import Bed, build_bed, with_stats
+from .bed import Bed, build_bed, settling_fields, with_stats
 from .progress import Progress
 from .record import atomic_write
 from .spec import BedSpec, SolverSpec
@@ -38,13 +38,8 @@ def default_cache_dir() -> Path:
 
 
 def cache_key(spec: BedSpec, solver: SolverSpec) -> str:
-    """Hash of everything that shapes a settled bed.
-
-    The drop phase's ``solver.iterations`` is left out (settling runs with
-    ``settle_iterations``), so drops with any iteration count share one bed.
-    """
-    settling = {k: v for k, v in asdict(solver).items() if k != "iterations"}
-    ident = {"bed": asdict(spec), "solver": settling, "pymunk": metadata.version("pymunk"),
+    """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.bed.settling_fields`)."""
+    ident = {"bed": asdict(spec), "solver": settling_fields(solver), "pymunk": metadata.version("pymunk"),
              "format": CACHE_FORMAT}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 

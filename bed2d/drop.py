@@ -21,7 +21,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from .bed import Bed
+from .bed import Bed, settling_fields
 from .progress import Progress
 from .record import Run
 from .spec import G, Config
@@ -102,7 +102,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     A run whose failure checks trip is returned with status "failed: ..." and the
     data recorded until then; nothing is raised.
     """
-    if bed.spec != cfg.bed or bed.solver != cfg.solver:
+    if bed.spec != cfg.bed or settling_fields(bed.solver) != settling_fields(cfg.solver):
         raise ValueError("the bed was built from another bed or solver spec than cfg's")
     wall_start = time.perf_counter()
     spec, solver, dspec = cfg.bed, cfg.solver, cfg.drop

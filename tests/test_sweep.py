@@ -203,3 +203,12 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
     cfg, spec = load_sweep(path)
     ref = run_drops(spec.configs(cfg), tmp_path / "ref", workers=1, cache_dir=cache_dir)
     _same(_values(ref.runs), _values([Run.load(out / RUNS_DIR / k) for k in keys]))
+
+
+def test_a_sweep_over_the_iteration_count_shares_one_bed(tmp_path, cache_dir):
+    # the drop phase's iterations are not part of the bed: every drop runs on the one bed
+    from bed2d.sweep import SweepSpec
+    spec = SweepSpec(seeds=(1,), speeds=1, axes={"solver.iterations": [10, 20]})
+    res = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
+    assert res.computed == 2 and not res.failed, res.failed
+    assert sorted(r.config.solver.iterations for r in res.runs) == [10, 20]
