@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import AnalysisOptions, analyze, depth_drift, joint_fit
+from bed2d.analysis import AnalysisOptions, analyze, collapse_samples, depth_drift, fit_linear_friction, joint_fit
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -109,16 +109,18 @@ class PooledFit:
         self.res = res
         seed = np.array([d.seed for d in res.drops])
         self.rows = {s: np.nonzero(seed[res.points.run] == s)[0] for s in np.unique(seed)}
-        # k/m = sum s (a + g - c v^2) / sum s^2 over the moving samples: per seed sums, any c
-        self.sums = {s: np.sum([[np.sum(-d.z[m] * (d.a_smooth[m] + G)), np.sum(-d.z[m] * d.v[m] ** 2),
-                                 np.sum(d.z[m] ** 2)] for d in res.drops if d.seed == s
-                                for m in [d.moving]], axis=0) for s in self.rows}
+        # the friction collapse is linear in c: keep each seed's samples at c = 0 and their v^2
+        self.samples = {}
+        for s in self.rows:
+            mine = [d for d in res.drops if d.seed == s]
+            depth, f0, _ = collapse_samples(mine, 0.0)
+            self.samples[s] = (depth, f0, f0 - collapse_samples(mine, 1.0)[1])
 
     def __call__(self, seeds) -> tuple[float, float]:
-        idx = np.concatenate([self.rows[s] for s in seeds])
-        c = joint_fit(self.res.points.subset(idx), len(self.res.depths))["c"]
-        sf, sv2, ss = np.sum([self.sums[s] for s in seeds], axis=0)
-        return c * self.res.diameter, (sf - c * sv2) / ss * self.res.diameter / G
+        points = self.res.points.subset(np.concatenate([self.rows[s] for s in seeds]))
+        c = joint_fit(points, len(self.res.depths))["c"]
+        depth, f0, v2 = (np.concatenate(x) for x in zip(*(self.samples[s] for s in seeds)))
+        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
 
 
 def pooled_ratios(res, ref, seeds, n_resamples: int = N_RESAMPLES) -> dict:
