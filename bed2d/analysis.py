@@ -25,7 +25,8 @@ import warnings
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scipy.optimize import curve_fit
+from scipy import stats
+from scipy.optimize import brentq, curve_fit
 from scipy.signal import savgol_filter
 
 from . import forcelaw
@@ -196,6 +197,46 @@ def depth_drift(per_depth_c, fitted=None) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an unfitted depth in a resample
         return np.mean(c[..., fitted[-half:]], axis=-1) / np.mean(c[..., fitted[:half]], axis=-1)
+
+
+def depth_scatter(c, std) -> dict:
+    """How far the per-depth v^2 coefficients spread about one value, beyond their errors.
+
+    chi2: about their weighted mean, with dof = depths - 1 and its p value (the
+    depths share drops, so their errors are correlated; this ignores that).
+    tau: the spread that, added to every error in quadrature, makes chi^2 its
+    expectation (DerSimonian-Laird; 0 when the errors explain the scatter), with a
+    95 % interval from the chi^2 distribution of Q (Q-profile). Same unit as c.
+    """
+    c, std = np.asarray(c, dtype=float), np.asarray(std, dtype=float)
+    ok = np.isfinite(c) & np.isfinite(std) & (std > 0)
+    nan = float("nan")
+    out = {"chi2": nan, "dof": int(max(0, ok.sum() - 1)), "p": nan, "mean": nan, "tau": nan, "tau_ci95": [nan, nan]}
+    if ok.sum() < 3:
+        return out
+    c, var = c[ok], std[ok] ** 2
+
+    def q(tau2: float) -> tuple[float, float]:
+        w = 1 / (var + tau2)
+        mean = np.sum(w * c) / np.sum(w)
+        return float(np.sum(w * (c - mean) ** 2)), float(mean)
+
+    chi2, _ = q(0.0)
+    w = 1 / var
+    tau2 = max(0.0, (chi2 - out["dof"]) / (w.sum() - (w**2).sum() / w.sum()))
+
+    def root(target: float) -> float:  # Q falls as tau^2 grows: the tau^2 where Q = target
+        if chi2 <= target:
+            return 0.0
+        hi = np.ptp(c) ** 2 + var.max()
+        while q(hi)[0] > target:
+            hi *= 4
+        return brentq(lambda t: q(t)[0] - target, 0.0, hi)
+
+    lo, hi = (root(stats.chi2.ppf(x, out["dof"])) for x in (0.975, 0.025))
+    out.update(chi2=chi2, p=float(stats.chi2.sf(chi2, out["dof"])), mean=q(tau2)[1],
+               tau=math.sqrt(tau2), tau_ci95=[math.sqrt(lo), math.sqrt(hi)])
+    return out
 
 
 def r_squared(y: np.ndarray, resid: np.ndarray) -> float:
@@ -522,6 +563,10 @@ def to_json(res: ForceLawResult) -> dict:
             "depth_drift": float(depth_drift([p["c"] for p in res.per_depth])),
             "depth_drift_std": boot["depth_drift"]["std"], "depth_drift_ci95": boot["depth_drift"]["ci95"],
             "depth_drift_ci95_realizations": res.realizations["depth_drift_ci95"],
+            # the per-depth c about one value, errors the wider of drops' and realizations'; tau = 0 if
+            # the errors explain the scatter
+            "depth_scatter": depth_scatter([p["c_alone"] for p in per_depth],
+                                           [_widest_error(p) for p in per_depth]),
         },
         "fixed_depths": per_depth,
         "friction": {
@@ -550,6 +595,12 @@ def to_json(res: ForceLawResult) -> dict:
     }
     out["two_d_coefficients"] = two_d_coefficients(res)
     return out
+
+
+def _widest_error(depth: dict) -> float:
+    """The wider finite error of one depth's c: over drops or over realizations (NaN if neither)."""
+    errs = [x for x in (depth["c_alone_std"], depth["c_alone_std_realizations"]) if x is not None and math.isfinite(x)]
+    return max(errs) if errs else float("nan")
 
 
 def two_d_coefficients(res: ForceLawResult) -> dict:

@@ -137,10 +137,20 @@ def summary_markdown(j: dict) -> str:
               f"Depth drift: c of the deeper half of the depths over c of the shallower half = "
               f"{drag.get('depth_drift', float('nan')):.2f}, 95 % interval {_ci(drag.get('depth_drift_ci95'), fmt='{:.2f}')} "
               f"over drops, {_ci(drag.get('depth_drift_ci95_realizations'), fmt='{:.2f}')} over realizations "
-              "(1 if d1 is the same at every depth).", "", between, ""]
+              "(1 if d1 is the same at every depth)." + _scatter_sentence(drag), "", between, ""]
     if j.get("excluded_runs"):
         lines.append(f"Excluded runs (not at rest or failed): {len(j['excluded_runs'])}.")
     return "\n".join(lines) + "\n"
+
+
+def _scatter_sentence(drag: dict) -> str:
+    sc = drag.get("depth_scatter")
+    if not sc or not math.isfinite(sc["tau"]) or drag["c"] <= 0:
+        return ""
+    lo, hi = (x / drag["c"] for x in sc["tau_ci95"])
+    return (f" Per-depth c about one value: chi^2 {sc['chi2']:.1f} for {sc['dof']} degrees of freedom "
+            f"(p = {sc['p']:.2g}); their spread beyond the errors is {sc['tau'] / drag['c']:.0%} of c "
+            f"(95 % interval {lo:.0%}-{hi:.0%}; 0 if the errors explain the scatter).")
 
 
 def reproduce(base: Config, out: str | Path, seeds=(1, 2), n_heights: int = 10, max_speed_over_vc: float = 7.0,

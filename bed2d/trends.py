@@ -95,7 +95,8 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
     drift, (d_lo, d_hi) = j["drag"].get("depth_drift", math.nan), _drift_interval(j["drag"])
     no_drift = abs(drift - 1) <= DRIFT_TOL or d_lo <= 1 <= d_hi
     out.append(Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows and no_drift),
-                     f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(j["drag"]),
+                     f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(j["drag"])
+                     + _scatter_text(j["drag"]),
                      f"each > 0 and within max({PER_DEPTH_SIGMAS:g} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint "
                      f"value; deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1"))
 
@@ -146,6 +147,16 @@ def _drift_text(drag: dict) -> str:
         return ""
     ci_text = f" [95 %: {ci[0]:.2f}, {ci[1]:.2f}]" if ci and all(math.isfinite(x) for x in ci) else ""
     return f"; deep/shallow half {r:.2f}{ci_text}"
+
+
+def _scatter_text(drag: dict) -> str:
+    """The depths' spread beyond their errors, relative to the joint coefficient (reported, not judged)."""
+    sc, c = drag.get("depth_scatter"), drag["c"]
+    if not sc or not _finite(sc["tau"]) or c <= 0:
+        return ""
+    lo, hi = sc["tau_ci95"]
+    return (f"; chi^2 about one value {sc['chi2']:.1f}/{sc['dof']} (p {sc['p']:.2g}), "
+            f"spread beyond errors {sc['tau'] / c:.0%} of the joint [95 %: {lo / c:.0%}, {hi / c:.0%}]")
 
 
 def format_table(trends: list[Trend]) -> str:

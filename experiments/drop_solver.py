@@ -36,7 +36,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import AnalysisOptions, analyze, collapse_samples, depth_drift, fit_linear_friction, joint_fit
+from bed2d.analysis import (AnalysisOptions, analyze, collapse_samples, depth_drift, depth_scatter, fit_linear_friction,
+                            joint_fit)
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -91,7 +92,9 @@ def summarize(name: str, res, ref) -> dict:
     std = np.array(res.realizations["per_depth_c_std"])
     row["per_depth_D_b/d1"] = (c * d).tolist()
     row["per_depth_D_b/d1_std"] = (std * d).tolist()
-    row["depth_chi2"], row["depth_chi2_dof"] = constancy_chi2(c, std)
+    scatter = depth_scatter(c, std)
+    row["depth_chi2"], row["depth_chi2_dof"] = scatter["chi2"], scatter["dof"]
+    row["depth_scatter_tau/c"] = scatter["tau"] / res.joint["c"]
     row["depth_drift"] = float(depth_drift(c))
     row["depth_drift_ci95"] = res.realizations["depth_drift_ci95"]
     depth = {(x.seed, x.height): x.final_depth for x in res.drops}
@@ -135,19 +138,6 @@ def pooled_ratios(res, ref, seeds, n_resamples: int = N_RESAMPLES) -> dict:
         out[f"{label}_pooled_ratio"] = float(ratio[0, j])
         out[f"{label}_pooled_ratio_ci95"] = np.percentile(ratio[1:, j], [2.5, 97.5]).tolist()
     return out
-
-
-def constancy_chi2(c: np.ndarray, std: np.ndarray) -> tuple[float, int]:
-    """chi^2 of the per-depth coefficients about their weighted mean, and its degrees of freedom.
-
-    The depths share drops, so their errors are correlated; this ignores that.
-    """
-    ok = np.isfinite(c) & np.isfinite(std) & (std > 0)
-    if ok.sum() < 2:
-        return float("nan"), 0
-    w = 1 / std[ok] ** 2
-    mean = np.sum(w * c[ok]) / np.sum(w)
-    return float(np.sum(w * (c[ok] - mean) ** 2)), int(ok.sum() - 1)
 
 
 def _ratio(row: dict, label: str) -> str:

@@ -66,6 +66,24 @@ def test_per_depth_fits_agree(result):
     assert abs(j["drag"]["depth_drift"] - 1) < 0.15 and lo < 1 < hi, j["drag"]
 
 
+def test_depth_scatter_on_the_exact_law_is_explained_by_the_errors(result):
+    sc = result.to_json()["drag"]["depth_scatter"]
+    assert sc["dof"] == 3 and sc["p"] > 0.05 and sc["tau_ci95"][0] == 0.0, sc
+
+
+def test_depth_scatter_measures_a_spread_beyond_the_errors():
+    from scipy import stats
+    from bed2d.analysis import depth_scatter
+    c = np.array([0.7, 0.3] * 4)
+    sc = depth_scatter(c, np.full(8, 0.01))  # errors far below the spread: tau is its standard deviation
+    assert abs(sc["tau"] / np.std(c, ddof=1) - 1) < 0.01 and sc["tau_ci95"][0] < sc["tau"] < sc["tau_ci95"][1], sc
+    assert sc["p"] < 1e-6 and abs(sc["mean"] - 0.5) < 1e-9
+    w = 1 / (0.01**2 + sc["tau_ci95"][1] ** 2)  # the upper end is where Q falls to its 2.5 % quantile
+    assert math.isclose(np.sum(w * (c - 0.5) ** 2), stats.chi2.ppf(0.025, 7), rel_tol=1e-6)
+    assert depth_scatter(c, np.full(8, 1.0))["tau"] == 0.0  # errors that explain the spread
+    assert math.isnan(depth_scatter([0.5, 0.6], [0.1, 0.1])["tau"])  # fewer than 3 depths
+
+
 def drifting_drops(c_of_depth, seeds=(0, 1), n_speeds=10, dt=1e-4):
     """Drops under a + g = (k/m)|z| + c(|z|) v^2: a drag that changes with depth."""
     def rhs(t, y):
@@ -103,7 +121,7 @@ def test_a_drag_that_weakens_with_depth_shows_as_drift():
     assert 0.3 < drift < 0.75 and hi < 1, j["drag"]
     from bed2d.trends import check_trends
     (c,) = [t for t in check_trends(j) if t.label == "(c)"]
-    assert not c.passed and "deep/shallow half" in c.measured, c
+    assert not c.passed and "deep/shallow half" in c.measured and "spread beyond errors" in c.measured, c
 
 
 def test_consequences(result):
