@@ -565,8 +565,9 @@ def to_json(res: ForceLawResult) -> dict:
             "depth_drift_ci95_realizations": res.realizations["depth_drift_ci95"],
             # the per-depth c about one value, errors the wider of drops' and realizations'; tau = 0 if
             # the errors explain the scatter
-            "depth_scatter": depth_scatter([p["c_alone"] for p in per_depth],
-                                           [_widest_error(p) for p in per_depth]),
+            "depth_scatter": depth_scatter(
+                [p["c_alone"] for p in per_depth],
+                [widest_error(p["c_alone_std"], p["c_alone_std_realizations"]) for p in per_depth]),
         },
         "fixed_depths": per_depth,
         "friction": {
@@ -597,10 +598,9 @@ def to_json(res: ForceLawResult) -> dict:
     return out
 
 
-def _widest_error(depth: dict) -> float:
-    """The wider finite error of one depth's c: over drops or over realizations (NaN if neither)."""
-    errs = [x for x in (depth["c_alone_std"], depth["c_alone_std_realizations"]) if x is not None and math.isfinite(x)]
-    return max(errs) if errs else float("nan")
+def widest_error(*errors, empty: float = float("nan")) -> float:
+    """The largest of the finite errors given (None and NaN skipped), ``empty`` if none is."""
+    return max((x for x in errors if x is not None and math.isfinite(x)), default=empty)
 
 
 def two_d_coefficients(res: ForceLawResult) -> dict:

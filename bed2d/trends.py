@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from .analysis import widest_error
 from .spec import G
 
 FAST_SPREAD_MAX = 0.15
@@ -82,10 +83,10 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
                      f"fastest < slowest, spread < {FAST_SPREAD_MAX:.0%}"))
 
     c = j["drag"]["c"]
-    c_std = _widest(j["drag"].get("c_std"), j["drag"].get("c_se_realizations"))
+    c_std = widest_error(j["drag"].get("c_std"), j["drag"].get("c_se_realizations"), empty=0.0)
     rows, ok = [], True
     for p in j["fixed_depths"]:
-        ci, sigma = p["c_alone"], _widest(p.get("c_alone_std"), p.get("c_alone_std_realizations"))
+        ci, sigma = p["c_alone"], widest_error(p.get("c_alone_std"), p.get("c_alone_std_realizations"), empty=0.0)
         if ci is None or not math.isfinite(ci):
             continue
         tol = max(PER_DEPTH_SIGMAS * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
@@ -127,11 +128,6 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
 
 def _finite(x) -> bool:
     return x is not None and math.isfinite(x)
-
-
-def _widest(*sigmas) -> float:
-    """The largest of the finite errors given, 0 if none is."""
-    return max((x for x in sigmas if _finite(x)), default=0.0)
 
 
 def _drift_interval(drag: dict) -> tuple[float, float]:
