@@ -25,8 +25,8 @@ NOT_SHOWN_IN_2D = {
            "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 3 errors over realizations high), though "
            "there is no drift (deep/shallow half 1.26, 95 % interval 0.73-2.25); on 256 drops the "
            "coefficient is flat from 0.5 to 1.5 D_b but for a band near 1.25 D_b; single depths follow a "
-           "pattern common to all beds that moves with the iteration count and the broadphase's contact "
-           "order, not with dt, and (c) passes on 3 of 5 sets of 48 drops; beyond their errors single "
+           "pattern common to all beds that moves with the iteration count (and a little with the contact "
+           "order), not with dt, and (c) passes on 3 of 5 sets of 48 drops; beyond their errors single "
            "depths spread by 12-19 % of the joint value at every setting tried, also with impact speeds "
            "jittered per bed; with an impact point of its own for each drop the pattern is gone on 16 "
            "beds (docs/validation.md 1d-1g)",
