@@ -28,8 +28,8 @@ NOT_SHOWN_IN_2D = {
            "pattern common to all beds that moves with the iteration count (and a little with the contact "
            "order), not with dt, and (c) passes on 3 of 5 sets of 48 drops; beyond their errors single "
            "depths spread by 12-19 % of the joint value at every setting tried, also with impact speeds "
-           "jittered per bed; with an impact point of its own for each drop the pattern is gone on 16 "
-           "beds (docs/validation.md 1d-1g)",
+           "jittered per bed; with an impact point of its own for each drop it shrinks to 11 % "
+           "and (c) passes on 4 of 5 sets (docs/validation.md 1d-1g)",
 }
 
 
