@@ -7,6 +7,7 @@ exactly as a user's CI would.
 
 import json
 
+import numpy as np
 import pytest
 
 from bed2d.analysis import AnalysisOptions, analyze
@@ -101,16 +102,47 @@ def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
     assert json.loads((tmp_path / "o" / "check.json").read_text())[0]["label"] == "runs"
 
 
-def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
+def load_experiment(name: str):
+    """An experiments/ script as a module (they are scripts, not a package)."""
     import importlib.util
+    import sys
     from pathlib import Path
-    path = Path(__file__).parents[1] / "experiments" / "check_reliability.py"
-    spec = importlib.util.spec_from_file_location("check_reliability", path)
+    path = Path(__file__).parents[1] / "experiments" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
+    return module
+
+
+def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
+    module = load_experiment("check_reliability")
     assert module.seed_groups([5, 1, 3, 2, 4, 1, 7], 2) == [(1, 2), (3, 4), (5, 7)]
     assert module.seed_groups([1, 2], 3) == []
     rows = module.check_groups(synthetic_drops(noise=5.0, seeds=(0, 1, 2, 3, 4)), 2, AnalysisOptions(n_bootstrap=50))
     assert [r["seeds"] for r in rows] == ["0-1", "2-3"]  # seed 4 is a remainder
     assert all(r[x] for r in rows for x in LABELS), [r["measured"] for r in rows]
     assert "2 of 2" in module.to_markdown(rows, ["synthetic"])
+
+
+def test_check_null_sets_recover_one_drag_coefficient_without_noise():
+    null = load_experiment("check_null")
+    exact = null.NullSpec(force_noise=0.0, bed_spread_c=0.0, bed_spread_k=0.0, step_noise=0.0, n_bootstrap=20)
+    row = null.check_set(0, exact)
+    # the surface excess ends at 0.5 D_b: below it the law has one c, and the fits find it
+    for z in ("0.5", "0.75", "1", "1.25"):
+        assert abs(row[f"c_{z}"] / (null.C * null.D_B) - 1) < 0.02, row
+    assert all(row[x] for x in LABELS), row
+    noisy = null.NullSpec(n_bootstrap=20)
+    first = null.synthetic_set(3, noisy)
+    assert len(first) == 48 and all(np.array_equal(a.a, b.a) for a, b in zip(first, null.synthetic_set(3, noisy)))
+    with pytest.raises(ValueError, match="pattern = 'flat': must be one of"):
+        null.NullSpec(pattern="flat")
+
+
+def test_check_null_main_writes_the_table_of_its_spec(tmp_path):
+    null = load_experiment("check_null")
+    assert null.main(["--sets", "1", "--workers", "1", "--bootstrap", "20", "--out", str(tmp_path)]) == 0
+    text = (tmp_path / "check_null_none.md").read_text()
+    assert "step noise 20 m/s^2" in text and "5% in k, 8% in c" in text and "| (c) |" in text
+    assert len((tmp_path / "check_null_none.csv").read_text().splitlines()) == 2
