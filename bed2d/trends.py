@@ -8,7 +8,8 @@ it applied, so a failure reads as physics, not as a bare assertion:
 (b) t_stop at the fastest impact is below t_stop at the slowest moving impact,
     and the fast half of the impacts spreads by less than FAST_SPREAD_MAX;
 (c) at each fixed depth the v^2 coefficient is positive and agrees with the
-    joint 1/d1 (within PER_DEPTH_SIGMAS errors, or PER_DEPTH_REL_TOL), and the
+    joint 1/d1 (within per_depth_sigmas(n) errors for n depths, or
+    PER_DEPTH_REL_TOL), and the
     mean coefficient of the deeper half of the depths over that of the
     shallower half is within DRIFT_TOL of 1 or not resolved from 1 (its 95 %
     interval contains 1). With 3 or more bed realizations the errors and the
@@ -32,7 +33,8 @@ from .analysis import widest_error
 from .spec import G
 
 FAST_SPREAD_MAX = 0.15
-PER_DEPTH_SIGMAS = 2.0
+PER_DEPTH_FALSE_ALARM = 0.05
+"""Chance that check (c)'s per-depth rule fails a set on which one d1 holds at every depth (all depths together)."""
 PER_DEPTH_REL_TOL = 0.25
 DRIFT_TOL = 0.25
 JUMP_SLOPE_SIGMAS = 2.0
@@ -85,11 +87,11 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
     c = j["drag"]["c"]
     c_std = widest_error(j["drag"].get("c_std"), j["drag"].get("c_se_realizations"), empty=0.0)
     rows, ok = [], True
-    for p in j["fixed_depths"]:
+    fitted = [p for p in j["fixed_depths"] if p["c_alone"] is not None and math.isfinite(p["c_alone"])]
+    sigmas = per_depth_sigmas(len(fitted))
+    for p in fitted:
         ci, sigma = p["c_alone"], widest_error(p.get("c_alone_std"), p.get("c_alone_std_realizations"), empty=0.0)
-        if ci is None or not math.isfinite(ci):
-            continue
-        tol = max(PER_DEPTH_SIGMAS * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
+        tol = max(sigmas * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
         agree = ci > 0 and abs(ci - c) <= tol
         ok &= agree
         rows.append(f"{abs(p['depth/D_b']):.2f} D_b: {ci * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
@@ -98,8 +100,9 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
     out.append(Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows and no_drift),
                      f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(j["drag"])
                      + _scatter_text(j["drag"]),
-                     f"each > 0 and within max({PER_DEPTH_SIGMAS:g} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint "
-                     f"value; deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1"))
+                     f"each > 0 and within max({sigmas:.2f} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint value "
+                     f"({sigmas:.2f} sigma: {PER_DEPTH_FALSE_ALARM:.0%} false alarms over {len(fitted)} depths); "
+                     f"deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1"))
 
     k, (k_lo, _) = j["friction"]["k_over_m"], j["friction"]["k_over_m_ci95"]
     out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo is not None and k_lo > 0),
@@ -124,6 +127,16 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
                      f"alpha = {j['depth_vs_speed']['alpha/T_c']:.3f} T_c",
                      f"R^2 >= {DEPTH_SPEED_R2_MIN}"))
     return out
+
+
+def per_depth_sigmas(n_depths: int) -> float:
+    """Errors within which each of n_depths coefficients must lie, so that all of them together fail
+    a set where one d1 holds with chance PER_DEPTH_FALSE_ALARM (Bonferroni; 2.50 for 4 depths).
+
+    2 sigma at each of 4 depths failed 13.5 % of synthetic sets on which the law holds exactly
+    (experiments/check_null.py, docs/validation.md 1h).
+    """
+    return float(stats.norm.isf(PER_DEPTH_FALSE_ALARM / (2 * max(1, n_depths))))
 
 
 def _finite(x) -> bool:

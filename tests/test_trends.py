@@ -23,14 +23,13 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 # until this list and docs/validation.md are updated.
 NOT_SHOWN_IN_2D = {
     "(c)": "single fixed depths scatter beyond the rule on these 48 drops: D_b/d1 0.41, 0.53, 0.16, 1.03 "
-           "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 3 errors over realizations high), though "
-           "there is no drift (deep/shallow half 1.26, 95 % interval 0.73-2.25); on 256 drops the "
-           "coefficient is flat from 0.5 to 1.5 D_b but for a band near 1.25 D_b; single depths follow a "
-           "pattern common to all beds that moves with the iteration count (and a little with the contact "
-           "order), not with dt, and (c) passes on 3 of 5 sets of 48 drops; beyond their errors single "
-           "depths spread by 12-19 % of the joint value at every setting tried, also with impact speeds "
-           "jittered per bed; with an impact point of its own for each drop it shrinks to 11 % "
-           "and (c) passes on 4 of 5 sets (docs/validation.md 1d-1g)",
+           "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 2.8 errors high, beyond the 2.50 that keep "
+           "false alarms at 5 % over 4 depths; chi^2 about one value 15.1/3), though there is no drift "
+           "(deep/shallow half 1.26, 95 % interval 0.73-2.25); on 256 drops the coefficient is flat from "
+           "0.5 to 1.5 D_b but for a band near 1.25 D_b, in a pattern common to all beds that moves with the "
+           "iteration count, not with dt; (c) passes on 4 of 5 sets of 48 drops and fails on these seeds in "
+           "every centre-line variant tried, not with an impact point of its own for each drop; on "
+           "synthetic sets where the law holds exactly it fails 8 % (docs/validation.md 1d-1h)",
 }
 
 
@@ -76,8 +75,16 @@ def test_per_depth_agreement_uses_the_error_over_realizations_where_wider():
     j["drag"].update(c_std=0.0, c_se_realizations=float("nan"))
     p["c_alone_std_realizations"] = float("nan")  # fewer than 3 realizations: drop errors only
     assert not {t.label: t for t in check_trends(j)}["(c)"].passed
-    p["c_alone_std_realizations"] = off  # beds differ: 2 sigma = 0.8 c covers the offset
+    p["c_alone_std_realizations"] = off  # beds differ: 2.5 sigma = c covers the offset
     assert {t.label: t for t in check_trends(j)}["(c)"].passed
+
+
+def test_per_depth_errors_keep_five_percent_false_alarms_over_all_depths():
+    from bed2d.trends import per_depth_sigmas
+    assert per_depth_sigmas(1) == pytest.approx(1.960, abs=1e-3)
+    assert per_depth_sigmas(4) == pytest.approx(2.498, abs=1e-3)  # Bonferroni: 0.05 / 4 per depth
+    j = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=50)).to_json()
+    assert "2.50 sigma: 5% false alarms over 4 depths" in {t.label: t for t in check_trends(j)}["(c)"].rule
 
 
 def test_depth_falling_with_height_fails_with_its_numbers():
