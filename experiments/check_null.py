@@ -1,8 +1,8 @@
 """How often `bed2d check` fails when the force law holds exactly: the false-alarm rate of its verdicts.
 
-    python experiments/check_null.py [--sets 200] [--pattern none|default] [--workers 2] [--out DIR]
+    python experiments/check_null.py [--sets 200] [--pattern none|default] [--beds 6] [--workers 2] [--out DIR]
 
-Each synthetic set has the check's shape: 6 bed realizations x 8 impact speeds
+Each synthetic set has the check's shape: 6 bed realizations (--beds) x 8 impact speeds
 0-7 sqrt(g D_b), projectile D_b = 1.6 cm. Every drop is integrated (RK4, dt =
 1e-4 s, as recorded by bed2d) from
 
@@ -51,7 +51,7 @@ D_B = 0.016                       # m, the default projectile
 V_C = math.sqrt(G * D_B)          # m/s
 DT = 1e-4                         # s, the default time step
 SPEEDS = np.linspace(0.0, 7.0, 8) * V_C   # bed2d check's 8 impact speeds
-N_BEDS = 6
+N_BEDS = 6                        # bed2d check's default seeds 1-6
 
 # The law's parameters, fitted to the check's 48 default drops (seeds 1-6): with them the projectile
 # passes 0.25-1.25 D_b within 0.05 m/s rms of the simulation's mean speed at every impact speed, and
@@ -89,6 +89,7 @@ PATTERNS = ("none", "default")
 @dataclass(frozen=True)
 class NullSpec:
     pattern: str = "none"
+    beds: int = N_BEDS
     force_noise: float = FORCE_NOISE
     step_noise: float = STEP_NOISE
     bed_spread_c: float = BED_SPREAD_C
@@ -98,6 +99,8 @@ class NullSpec:
     def __post_init__(self):
         if self.pattern not in PATTERNS:
             raise ValueError(f"pattern = {self.pattern!r}: must be one of {', '.join(PATTERNS)}")
+        if self.beds < 3:
+            raise ValueError(f"beds = {self.beds!r}: must be >= 3 (errors over realizations need 3)")
         for name in ("force_noise", "step_noise", "bed_spread_c", "bed_spread_k"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be >= 0")
@@ -163,7 +166,7 @@ def synthetic_set(index: int, spec: NullSpec) -> list[DropData]:
     """Set number ``index``: 6 beds x 8 speeds; the same index and spec give the same drops."""
     rng = np.random.default_rng([index, PATTERNS.index(spec.pattern)])
     drops = []
-    for bed in range(N_BEDS):
+    for bed in range(spec.beds):
         k = K_OVER_M * math.exp(spec.bed_spread_k * rng.standard_normal())
         c = C * math.exp(spec.bed_spread_c * rng.standard_normal())
         for v0, law in zip(SPEEDS, integrate(k, c, spec.pattern)):
@@ -206,7 +209,7 @@ def to_markdown(rows: list[dict], spec: NullSpec) -> str:
     what = ("one c at every depth: the law holds exactly" if spec.pattern == "none"
             else "c(z) following the default's nine-depth profile")
     lines = [f"# bed2d check on synthetic sets: {what}", "",
-             f"{n} sets of {N_BEDS} beds x {len(SPEEDS)} speeds; force noise {spec.force_noise:.0%} of a + g "
+             f"{n} sets of {spec.beds} beds x {len(SPEEDS)} speeds; force noise {spec.force_noise:.0%} of a + g "
              f"({NOISE_TIME * 1e3:g} ms), step noise {spec.step_noise:g} m/s^2; bed-to-bed spread {spec.bed_spread_k:.0%} in k, "
              f"{spec.bed_spread_c:.0%} in c; {spec.n_bootstrap} bootstrap resamples.", "",
              "| trend | failed |", "|---|---|"]
@@ -227,6 +230,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sets", type=int, default=200, help="synthetic sets of 48 drops (default 200)")
     p.add_argument("--pattern", default="none", choices=PATTERNS)
+    p.add_argument("--beds", type=int, default=N_BEDS, help="bed realizations per set (default 6, as bed2d check)")
     p.add_argument("--force-noise", type=float, default=FORCE_NOISE, help="relative noise on a + g")
     p.add_argument("--bed-spread-c", type=float, default=BED_SPREAD_C, help="log-normal spread of c between beds")
     p.add_argument("--bootstrap", type=int, default=300)
@@ -236,7 +240,7 @@ def main(argv=None) -> int:
     if args.sets < 1:
         p.error(f"--sets {args.sets}: must be >= 1")
     try:
-        spec = NullSpec(pattern=args.pattern, force_noise=args.force_noise, bed_spread_c=args.bed_spread_c,
+        spec = NullSpec(pattern=args.pattern, beds=args.beds, force_noise=args.force_noise, bed_spread_c=args.bed_spread_c,
                         n_bootstrap=args.bootstrap)
     except ValueError as e:
         p.error(str(e))
@@ -247,7 +251,7 @@ def main(argv=None) -> int:
             if len(rows) % 20 == 0:
                 print(f"{len(rows)} of {args.sets} sets", flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    stem = args.out / f"check_null_{spec.pattern}"
+    stem = args.out / (f"check_null_{spec.pattern}" + (f"_{spec.beds}beds" if spec.beds != N_BEDS else ""))
     with atomic_write(stem.with_suffix(".csv")) as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()

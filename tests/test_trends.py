@@ -145,6 +145,8 @@ def test_check_null_sets_recover_one_drag_coefficient_without_noise():
     assert len(first) == 48 and all(np.array_equal(a.a, b.a) for a, b in zip(first, null.synthetic_set(3, noisy)))
     with pytest.raises(ValueError, match="pattern = 'flat': must be one of"):
         null.NullSpec(pattern="flat")
+    with pytest.raises(ValueError, match="beds = 2: must be >= 3"):
+        null.NullSpec(beds=2)
 
 
 def test_check_null_main_writes_the_table_of_its_spec(tmp_path):
