@@ -9,10 +9,9 @@ it applied, so a failure reads as physics, not as a bare assertion:
     and the fast half of the impacts spreads by less than FAST_SPREAD_MAX;
 (c) at each fixed depth the v^2 coefficient is positive and agrees with the
     joint 1/d1 (within per_depth_sigmas(n) errors for n depths, or
-    PER_DEPTH_REL_TOL), and the
-    mean coefficient of the deeper half of the depths over that of the
-    shallower half is within DRIFT_TOL of 1 or not resolved from 1 (its 95 %
-    interval contains 1). With 3 or more bed realizations the errors and the
+    PER_DEPTH_REL_TOL), and the mean coefficient of the deeper half of the
+    depths over that of the shallower half is within DRIFT_TOL of 1 or not
+    resolved from 1 (its 95 % interval contains 1). With 3 or more bed realizations the errors and the
     interval come from resampling whole realizations where that is the wider
     (drops on one bed share its packing); with fewer, from the bootstrap over drops;
 (d) the friction term rises with depth: k/m > 0, its 95 % interval excludes 0;
@@ -34,7 +33,7 @@ from .spec import G
 
 FAST_SPREAD_MAX = 0.15
 PER_DEPTH_FALSE_ALARM = 0.05
-"""Chance that check (c)'s per-depth rule fails a set on which one d1 holds at every depth (all depths together)."""
+"""At most this chance that check (c)'s per-depth rule fails a set on which one d1 holds at every depth."""
 PER_DEPTH_REL_TOL = 0.25
 DRIFT_TOL = 0.25
 JUMP_SLOPE_SIGMAS = 2.0
