@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal, stats
 
-from bed2d.analysis import AnalysisOptions, DropData, analyze
+from bed2d.analysis import AnalysisOptions, DropData, analyze, widest_error
 from bed2d.record import atomic_write
 from bed2d.spec import G
 from bed2d.trajectory import Trajectory, summarize
@@ -191,7 +191,7 @@ def check_set(index: int, spec: NullSpec) -> dict:
     for p in j["fixed_depths"]:
         z = f"{abs(p['depth/D_b']):g}"
         row[f"c_{z}"] = p["c_alone"] * D_B
-        row[f"err_{z}"] = max(p["c_alone_std"], p.get("c_alone_std_realizations") or 0.0) * D_B
+        row[f"err_{z}"] = widest_error(p.get("c_alone_std"), p.get("c_alone_std_realizations")) * D_B
     row["chi2"] = j["drag"]["depth_scatter"]["chi2"]
     row["deep/shallow"] = j["drag"]["depth_drift"]
     return row
@@ -209,13 +209,14 @@ def to_markdown(rows: list[dict], spec: NullSpec) -> str:
     what = ("one c at every depth: the law holds exactly" if spec.pattern == "none"
             else "c(z) following the default's nine-depth profile")
     lines = [f"# bed2d check on synthetic sets: {what}", "",
-             f"{n} sets of {spec.beds} beds x {len(SPEEDS)} speeds; force noise {spec.force_noise:.0%} of a + g "
-             f"({NOISE_TIME * 1e3:g} ms), step noise {spec.step_noise:g} m/s^2; bed-to-bed spread {spec.bed_spread_k:.0%} in k, "
-             f"{spec.bed_spread_c:.0%} in c; {spec.n_bootstrap} bootstrap resamples.", "",
+             f"{n} sets of {spec.beds} beds x {len(SPEEDS)} speeds; force noise {spec.force_noise:.0%} of "
+             f"a + g ({NOISE_TIME * 1e3:g} ms), step noise {spec.step_noise:g} m/s^2; bed-to-bed spread "
+             f"{spec.bed_spread_k:.0%} in k, {spec.bed_spread_c:.0%} in c; {spec.n_bootstrap} bootstrap resamples.", "",
              "| trend | failed |", "|---|---|"]
     lines += [f"| {x} | {rate(sum(not r[x] for r in rows), n)} |" for x in labels]
     depths = [k[2:] for k in rows[0] if k.startswith("c_")]
-    lines += ["", "Per depth (D_b/d1): mean of the sets, their standard deviation, and the mean error the check used:", "",
+    lines += ["", "Per depth (D_b/d1): mean of the sets, their standard deviation, and the mean error the check "
+              "used:", "",
               "| z/D_b | mean | sd between sets | mean error |", "|---|---|---|---|"]
     for z in depths:
         c, e = np.array([r[f"c_{z}"] for r in rows]), np.array([r[f"err_{z}"] for r in rows])
@@ -228,7 +229,7 @@ def to_markdown(rows: list[dict], spec: NullSpec) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--sets", type=int, default=200, help="synthetic sets of 48 drops (default 200)")
+    p.add_argument("--sets", type=int, default=200, help="synthetic sets, each --beds x 8 drops (default 200)")
     p.add_argument("--pattern", default="none", choices=PATTERNS)
     p.add_argument("--beds", type=int, default=N_BEDS, help="bed realizations per set (default 6, as bed2d check)")
     p.add_argument("--force-noise", type=float, default=FORCE_NOISE, help="relative noise on a + g")
@@ -240,8 +241,8 @@ def main(argv=None) -> int:
     if args.sets < 1:
         p.error(f"--sets {args.sets}: must be >= 1")
     try:
-        spec = NullSpec(pattern=args.pattern, beds=args.beds, force_noise=args.force_noise, bed_spread_c=args.bed_spread_c,
-                        n_bootstrap=args.bootstrap)
+        spec = NullSpec(pattern=args.pattern, beds=args.beds, force_noise=args.force_noise,
+                        bed_spread_c=args.bed_spread_c, n_bootstrap=args.bootstrap)
     except ValueError as e:
         p.error(str(e))
     with ProcessPoolExecutor(args.workers) as pool:
