@@ -199,6 +199,35 @@ def depth_drift(per_depth_c, fitted=None) -> np.ndarray:
         return np.mean(c[..., fitted[-half:]], axis=-1) / np.mean(c[..., fitted[:half]], axis=-1)
 
 
+def depth_drift_interval(c, std, level: float = 0.95) -> dict:
+    """Fieller's interval for :func:`depth_drift`, from the per-depth errors.
+
+    The ratio of two means with normal errors: its interval holds the ratios r for which
+    deep - r shallow is within z errors of 0, so it contains 1 exactly when the two halves
+    differ by less than z errors ("sigmas": their difference over its error). The depths are
+    taken as independent (their residuals are uncorrelated between depths, docs/validation.md
+    1h). Unbounded when the shallow mean is not resolved from 0; NaN where an error is missing.
+    A percentile interval of the bootstrapped ratio was too narrow: it excluded 1 on 8-14 %
+    of sets on which one d1 holds exactly.
+    """
+    c, std = np.asarray(c, dtype=float), np.asarray(std, dtype=float)
+    fitted = np.nonzero(np.isfinite(c))[0]
+    half = len(fitted) // 2
+    nan = float("nan")
+    if half == 0 or not np.isfinite(std[fitted]).all():
+        return {"ci": [nan, nan], "sigmas": nan}
+    deep, shallow = fitted[-half:], fitted[:half]
+    x, y = c[deep].mean(), c[shallow].mean()
+    var_x, var_y = np.sum(std[deep] ** 2) / half**2, np.sum(std[shallow] ** 2) / half**2
+    z2 = stats.norm.isf((1 - level) / 2) ** 2
+    sigmas = float((x - y) / math.sqrt(var_x + var_y)) if var_x + var_y > 0 else nan
+    a = y**2 - z2 * var_y  # (x - r y)^2 <= z^2 (var_x + r^2 var_y), a quadratic in r
+    if a <= 0:
+        return {"ci": [-math.inf, math.inf], "sigmas": sigmas}
+    root = math.sqrt(z2 * (x**2 * var_y + y**2 * var_x - z2 * var_x * var_y))  # real when a > 0
+    return {"ci": [(x * y - root) / a, (x * y + root) / a], "sigmas": sigmas}
+
+
 def depth_scatter(c, std) -> dict:
     """How far the per-depth v^2 coefficients spread about one value, beyond their errors.
 
@@ -438,11 +467,6 @@ def bootstrap(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) 
                         "ci68": np.nanpercentile(arr, [16, 84], axis=0).tolist(),
                         "ci95": np.nanpercentile(arr, [2.5, 97.5], axis=0).tolist()}
     out["n_resamples"] = len(samples["c"])
-    fitted = np.isfinite([p["c"] for p in per_depth_fits(points, n_depths)])
-    drift = depth_drift(np.array(samples["per_depth_c"], dtype=float).reshape(-1, n_depths), fitted)
-    drift = drift[np.isfinite(drift)]
-    out["depth_drift"] = {"std": float(np.std(drift)) if len(drift) else float("nan"),
-                          "ci95": np.percentile(drift, [2.5, 97.5]).tolist() if len(drift) else [float("nan")] * 2}
     return out
 
 
@@ -456,8 +480,8 @@ def between_realizations(drops, points: DepthPoints, n_depths: int, opts: Analys
     Drops on one bed share its force chains, so the bootstrap over drops
     under-covers (about 1.7x at 8 realizations, docs/validation.md section 4);
     the spread between separate fits is the honest error of a pooled value.
-    The per-depth coefficients and the depth drift, too noisy to fit on one bed,
-    get theirs from resampling whole realizations (pooled fits of each resample).
+    The per-depth coefficients, too noisy to fit on one bed, get theirs from
+    resampling whole realizations (pooled fits of each resample).
     """
     seeds = np.array([d.seed for d in drops])
     per = []
@@ -475,30 +499,25 @@ def between_realizations(drops, points: DepthPoints, n_depths: int, opts: Analys
         x = np.array(out[key], dtype=float)
         ok = n >= MIN_REALIZATIONS and np.isfinite(x).all()
         out[f"{key}_se"] = float(x.std(ddof=1) / math.sqrt(n)) if ok else float("nan")
-    out["per_depth_c_std"], out["depth_drift_ci95"] = [float("nan")] * n_depths, [float("nan")] * 2
+    out["per_depth_c_std"] = [float("nan")] * n_depths
     if n >= MIN_REALIZATIONS:
-        out.update(_resample_realizations(seeds, points, n_depths, opts))
+        out["per_depth_c_std"] = _per_depth_std_over_realizations(seeds, points, n_depths, opts)
     return out
 
 
-def _resample_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int, opts: AnalysisOptions) -> dict:
-    """Std of the per-depth c_i and 95 % interval of the depth drift, resampling whole realizations."""
+def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int,
+                                     opts: AnalysisOptions) -> list[float]:
+    """Std of each per-depth c_i over resamples of whole realizations."""
     rng = np.random.default_rng(opts.seed)
     unique = np.unique(seeds)
     rows_of = {s: np.nonzero(np.isin(points.run, np.nonzero(seeds == s)[0]))[0] for s in unique}
-    fitted = np.isfinite([p["c"] for p in per_depth_fits(points, n_depths)])
     per_depth = []
     for _ in range(opts.n_bootstrap):
         idx = np.concatenate([rows_of[s] for s in rng.choice(unique, len(unique))])
         per_depth.append([p["c"] for p in per_depth_fits(points.subset(idx), n_depths)])
-    per_depth = np.array(per_depth, dtype=float).reshape(-1, n_depths)
-    drift = depth_drift(per_depth, fitted)
-    drift = drift[np.isfinite(drift)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
-        std = np.nanstd(per_depth, axis=0, ddof=1)
-    return {"per_depth_c_std": std.tolist(),
-            "depth_drift_ci95": np.percentile(drift, [2.5, 97.5]).tolist() if len(drift) else [float("nan")] * 2}
+        return np.nanstd(np.array(per_depth, dtype=float).reshape(-1, n_depths), axis=0, ddof=1).tolist()
 
 
 def consequences(drops, k_over_m: float, d1: float) -> dict:
@@ -546,6 +565,10 @@ def to_json(res: ForceLawResult) -> dict:
             "c_alone_std_realizations": res.realizations["per_depth_c_std"][i],
         })
     laws = res.laws
+    # the per-depth errors that check (c) and the drift use: the wider of drops' and realizations'
+    c_alone = [p["c_alone"] for p in per_depth]
+    c_alone_err = [widest_error(p["c_alone_std"], p["c_alone_std_realizations"]) for p in per_depth]
+    drift_error = depth_drift_interval(c_alone, c_alone_err)
     out = {
         "units": {"length": "m", "time": "s", "acceleration": "m/s^2", "c": "1/m", "k_over_m": "1/s^2"},
         "projectile_diameter": D, "g": G, "T_c": tc, "V_c": math.sqrt(G * D),
@@ -559,15 +582,12 @@ def to_json(res: ForceLawResult) -> dict:
             "n_points": res.joint["n_points"],
             # standard error over bed realizations, each fitted alone (NaN below MIN_REALIZATIONS)
             "c_se_realizations": res.realizations["c_se"], "n_realizations": res.realizations["n"],
-            # deep half over shallow half of the per-depth v^2 coefficients; 1 = no drift
-            "depth_drift": float(depth_drift([p["c"] for p in res.per_depth])),
-            "depth_drift_std": boot["depth_drift"]["std"], "depth_drift_ci95": boot["depth_drift"]["ci95"],
-            "depth_drift_ci95_realizations": res.realizations["depth_drift_ci95"],
-            # the per-depth c about one value, errors the wider of drops' and realizations'; tau = 0 if
-            # the errors explain the scatter
-            "depth_scatter": depth_scatter(
-                [p["c_alone"] for p in per_depth],
-                [widest_error(p["c_alone_std"], p["c_alone_std_realizations"]) for p in per_depth]),
+            # deep half over shallow half of the per-depth v^2 coefficients; 1 = no drift. Its interval
+            # (Fieller) and the halves' difference in errors, from the per-depth errors
+            "depth_drift": float(depth_drift(c_alone)),
+            "depth_drift_ci95": drift_error["ci"], "depth_drift_sigmas": drift_error["sigmas"],
+            # the per-depth c about one value; tau = 0 if the errors explain the scatter
+            "depth_scatter": depth_scatter(c_alone, c_alone_err),
         },
         "fixed_depths": per_depth,
         "friction": {

@@ -136,8 +136,8 @@ def summary_markdown(j: dict) -> str:
     lines += ["", f"Joint fit: c = 1/d1 = {drag['c']:.3g} 1/m, 68 % interval {_ci(drag['c_ci68'])}. "
               f"Depth drift: c of the deeper half of the depths over c of the shallower half = "
               f"{drag.get('depth_drift', float('nan')):.2f}, 95 % interval {_ci(drag.get('depth_drift_ci95'), fmt='{:.2f}')} "
-              f"over drops, {_ci(drag.get('depth_drift_ci95_realizations'), fmt='{:.2f}')} over realizations "
-              "(1 if d1 is the same at every depth)." + _scatter_sentence(drag), "", between, ""]
+              "from the per-depth errors (1 if d1 is the same at every depth)." + _scatter_sentence(drag),
+              "", between, ""]
     if j.get("excluded_runs"):
         lines.append(f"Excluded runs (not at rest or failed): {len(j['excluded_runs'])}.")
     return "\n".join(lines) + "\n"

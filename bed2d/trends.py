@@ -11,9 +11,9 @@ it applied, so a failure reads as physics, not as a bare assertion:
     joint 1/d1 (within per_depth_sigmas(n) errors for n depths, or
     PER_DEPTH_REL_TOL), and the mean coefficient of the deeper half of the
     depths over that of the shallower half is within DRIFT_TOL of 1 or not
-    resolved from 1 (its 95 % interval contains 1). With 3 or more bed realizations the errors and the
-    interval come from resampling whole realizations where that is the wider
-    (drops on one bed share its packing); with fewer, from the bootstrap over drops;
+    resolved from 1 (its 95 % interval contains 1). Each depth's error is the wider of the
+    bootstrap over drops and, with 3 or more bed realizations, over whole realizations (drops
+    on one bed share its packing); the drift's interval follows from them (delta method);
 (d) the friction term rises with depth: k/m > 0, its 95 % interval excludes 0;
 (e) the acceleration jump at stoppage grows with final depth (slope more than
     JUMP_SLOPE_SIGMAS standard errors above 0);
@@ -143,17 +143,16 @@ def _finite(x) -> bool:
 
 
 def _drift_interval(drag: dict) -> tuple[float, float]:
-    """The wider of the drift's 95 % intervals (over realizations, over drops) that is finite."""
-    finite = [ci for ci in (drag.get("depth_drift_ci95_realizations"), drag.get("depth_drift_ci95"))
-              if ci and all(_finite(x) for x in ci)]
-    return max(finite, key=lambda ci: ci[1] - ci[0]) if finite else (math.nan, math.nan)
+    """The drift's 95 % interval, NaN where it has none."""
+    ci = drag.get("depth_drift_ci95")
+    return tuple(ci) if ci and all(_finite(x) for x in ci) else (math.nan, math.nan)
 
 
 def _drift_text(drag: dict) -> str:
     r, ci = drag.get("depth_drift"), _drift_interval(drag)
     if r is None or not math.isfinite(r):
         return ""
-    ci_text = f" [95 %: {ci[0]:.2f}, {ci[1]:.2f}]" if ci and all(math.isfinite(x) for x in ci) else ""
+    ci_text = f" [95 %: {ci[0]:.2f}, {ci[1]:.2f}]" if all(math.isfinite(x) for x in ci) else ""
     return f"; deep/shallow half {r:.2f}{ci_text}"
 
 

@@ -100,7 +100,7 @@ def measure(runs, base: Config, options: AnalysisOptions) -> dict:
     for p in j["fixed_depths"]:  # the depth drift of the drag: c_i D_b at each depth
         row[f"cD_b@z={abs(p['depth/D_b']):.2f}D_b"] = p["c_alone"] * D if p["c_alone"] is not None else float("nan")
     row["depth_drift"] = j["drag"]["depth_drift"]  # deep half over shallow half; 1 = no drift
-    row["depth_drift_std"] = j["drag"]["depth_drift_std"]
+    row["depth_drift_lo"], row["depth_drift_hi"] = j["drag"]["depth_drift_ci95"]
     return row
 
 
@@ -197,13 +197,14 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
               "(standard error over seeds)."]
     drift = [k for k in ref if k.startswith("cD_b@")]
     lines += ["", "## Depth drift of the drag (c D_b = D_b/d1 from each depth alone)", "",
-              "| setting | value | " + " | ".join(k.removeprefix("cD_b@") for k in drift) + " | deep/shallow (sd) |",
+              "| setting | value | " + " | ".join(k.removeprefix("cD_b@") for k in drift) + " | deep/shallow [95 %] |",
               "|---|---|" + "---|" * (len(drift) + 1)]
     for r in rows:
         lines.append(f"| {r['field']} | {r['value']} | " + " | ".join(f"{r.get(k, float('nan')):.3g}" for k in drift)
-                     + f" | {r.get('depth_drift', float('nan')):.2f} ({r.get('depth_drift_std', float('nan')):.2f}) |")
+                     + f" | {r.get('depth_drift', math.nan):.2f} [{r.get('depth_drift_lo', math.nan):.2f}, "
+                     f"{r.get('depth_drift_hi', math.nan):.2f}] |")
     lines += ["", "deep/shallow: mean c of the deeper half of the depths over that of the shallower half "
-              "(1 if d1 is the same at every depth), sd from the bootstrap over drops."]
+              "(1 if d1 is the same at every depth), 95 % interval from the per-depth errors."]
     return "\n".join(lines) + "\n"
 
 

@@ -14,9 +14,9 @@ the same picks in both arms; and per realization, as the geometric mean of each
 one's ratio with its standard error (noisier: one bed's d1 scatters by about
 40 %). The depth drift (v^2 coefficient of the
 deeper fixed depths over the shallower ones) and the per-depth coefficients
-are fitted on all drops of an arm, with errors and a 95 % interval from
-resampling whole realizations (the same ones in every arm), and a chi^2 of the
-per-depth values about one value.
+are fitted on all drops of an arm, with errors from resampling whole
+realizations (the same ones in every arm), the drift's 95 % interval from those
+errors (delta method), and a chi^2 of the per-depth values about one value.
 
 Writes ``drop_solver_depths_<depths>.csv`` and ``.md`` in --out; finished drops
 are kept, so a second run only adds what is missing (and a run with other
@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import (AnalysisOptions, analyze, collapse_samples, depth_drift, depth_scatter, fit_linear_friction,
-                            joint_fit)
+from bed2d.analysis import (AnalysisOptions, analyze, collapse_samples, depth_drift, depth_drift_interval, depth_scatter,
+                            fit_linear_friction, joint_fit)
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -65,7 +65,7 @@ def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | 
         cache = out / "beds" / name
         share_beds(spec.configs(cfg), base.solver, cache)
     sweep = run_sweep(cfg, spec, out / name, workers=workers, cache_dir=cache, progress=Progress())
-    # the drift interval comes from resampling whole realizations (the same picks in every arm)
+    # the per-depth errors come from resampling whole realizations (the same picks in every arm)
     opts = AnalysisOptions(n_bootstrap=N_RESAMPLES, **({"depths_in_diameters": tuple(depths)} if depths else {}))
     return analyze([r for r in sweep.runs if r.ok], opts)
 
@@ -96,7 +96,7 @@ def summarize(name: str, res, ref) -> dict:
     row["depth_chi2"], row["depth_chi2_dof"] = scatter["chi2"], scatter["dof"]
     row["depth_scatter_tau/c"] = scatter["tau"] / res.joint["c"]
     row["depth_drift"] = float(depth_drift(c))
-    row["depth_drift_ci95"] = res.realizations["depth_drift_ci95"]
+    row["depth_drift_ci95"] = depth_drift_interval(c, std)["ci"]
     depth = {(x.seed, x.height): x.final_depth for x in res.drops}
     depth0 = {(x.seed, x.height): x.final_depth for x in ref.drops}
     rel = np.array([depth[k] / depth0[k] - 1 for k in depth if k in depth0 and depth0[k] > 0])
@@ -153,7 +153,7 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
              "default solver settled. Ratios to the reference: of the fits pooled over all realizations, with a "
              "95 % interval from resampling whole realizations (the same picks in both arms); and the geometric "
              "mean over realizations of each one's ratio, +- its standard error (relative). The drift interval "
-             "resamples realizations.", "",
+             "follows from the per-depth errors over realizations.", "",
              f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference: pooled [95 %]; per realization | "
              f"(k/m)/(g/D_b) | ratio: pooled [95 %]; per realization | D_b/d1 at {head} D_b "
              "(+- over realizations) | chi^2 / dof of one value at every depth (p) | deep/shallow [95 %] "

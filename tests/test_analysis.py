@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bed2d import forcelaw
-from bed2d.analysis import AnalysisOptions, DropData, analyze
+from bed2d.analysis import AnalysisOptions, DropData, analyze, depth_drift_interval
 from bed2d.trajectory import Trajectory, summarize
 
 D_B = 0.016
@@ -114,8 +114,9 @@ def drifting_drops(c_of_depth, seeds=(0, 1), n_speeds=10, dt=1e-4):
 
 
 def test_a_drag_that_weakens_with_depth_shows_as_drift():
-    # c falls from 1/D1 at the surface to a third of it at 1 D_b, as in the 2D beds
-    j = analyze(drifting_drops(lambda s: (1 / D1) * np.exp(-s * math.log(3) / D_B)),
+    # c falls from 1/D1 at the surface to a third of it at 1 D_b, as in the 2D beds; 20 speeds,
+    # since on 10 the drift's interval (delta method, depths independent) reaches 1
+    j = analyze(drifting_drops(lambda s: (1 / D1) * np.exp(-s * math.log(3) / D_B), n_speeds=20),
                 AnalysisOptions(n_bootstrap=100)).to_json()
     drift, (lo, hi) = j["drag"]["depth_drift"], j["drag"]["depth_drift_ci95"]
     assert 0.3 < drift < 0.75 and hi < 1, j["drag"]
@@ -199,15 +200,49 @@ def test_error_between_realizations_sees_what_the_drop_bootstrap_misses():
     assert se > 1.5 * differ["drag"]["c_std"], differ["drag"]  # the drop bootstrap is too narrow
     assert alike["drag"]["c_se_realizations"] < se / 3, alike["drag"]
     assert differ["friction"]["k_over_m_se_realizations"] > 0
-    # per depth and for the drift: resampling whole realizations sees it too
+    # per depth, resampling whole realizations sees it too, and the drift's interval follows
     for a, d in zip(alike["fixed_depths"], differ["fixed_depths"]):
         assert d["c_alone_std_realizations"] > max(a["c_alone_std_realizations"], d["c_alone_std"]), (a, d)
-    lo, hi = differ["drag"]["depth_drift_ci95_realizations"]
+    lo, hi = differ["drag"]["depth_drift_ci95"]
     assert lo < differ["drag"]["depth_drift"] < hi
+    assert np.ptp(differ["drag"]["depth_drift_ci95"]) > np.ptp(alike["drag"]["depth_drift_ci95"])
 
 
 def test_no_error_between_realizations_from_two_beds():
     j = analyze(synthetic_drops(seeds=(0, 1)), AnalysisOptions(n_bootstrap=20)).to_json()
     assert j["drag"]["n_realizations"] == 2 and math.isnan(j["drag"]["c_se_realizations"])
     assert all(math.isnan(p["c_alone_std_realizations"]) for p in j["fixed_depths"])
-    assert all(math.isnan(x) for x in j["drag"]["depth_drift_ci95_realizations"])
+    # the drift's interval then rests on the bootstrap over drops alone
+    assert all(math.isfinite(x) for x in j["drag"]["depth_drift_ci95"])
+
+
+def test_depth_drift_interval_is_fiellers():
+    z = 1.959964
+    out = depth_drift_interval([1.0, 1.0, 2.0, 2.0], [0.1] * 4)
+    sd = math.sqrt(0.02) / 2  # of each half's mean
+    assert out["sigmas"] == pytest.approx(1.0 / math.hypot(sd, sd))
+    for r in out["ci"]:  # the ends: deep - r shallow exactly z errors from 0
+        assert (2.0 - r * 1.0) ** 2 == pytest.approx(z**2 * sd**2 * (1 + r**2), rel=1e-5)
+    lo, hi = out["ci"]
+    assert lo < 2 < hi
+    # 1 inside exactly when the halves differ by less than z errors
+    assert depth_drift_interval([1.0, 1.0, 1.19, 1.19], [0.1] * 4)["ci"][0] < 1  # 1.9 errors
+    assert depth_drift_interval([1.0, 1.0, 1.21, 1.21], [0.1] * 4)["ci"][0] > 1  # 2.1 errors
+    # the middle one of an odd number and unreached (NaN) depths take no part, as in depth_drift
+    assert depth_drift_interval([1.0, 5.0, 2.0, float("nan")], [0.1, 9.0, 0.1, 0.1])["sigmas"] == \
+        pytest.approx(1.0 / math.hypot(0.1, 0.1))
+    assert depth_drift_interval([0.1, 0.1, 1.0, 1.0], [0.2] * 4)["ci"] == [-math.inf, math.inf]
+    for c, std in (([1.0, 1.0], [0.1, float("nan")]), ([1.0], [0.1])):
+        assert all(math.isnan(x) for x in depth_drift_interval(c, std)["ci"]), (c, std)
+
+
+def test_depth_drift_interval_covers_the_true_ratio_95_percent_of_the_time():
+    # independent per-depth values with the errors the check sees (30 % of c at the deepest depths)
+    rng = np.random.default_rng(0)
+    c_true, std = np.array([0.46, 0.46, 0.46, 0.46]), np.array([0.07, 0.08, 0.10, 0.14])
+    misses = 0
+    n = 4000
+    for c in c_true + std * rng.standard_normal((n, 4)):
+        lo, hi = depth_drift_interval(c, std)["ci"]
+        misses += not lo <= 1 <= hi
+    assert 0.035 < misses / n < 0.065, misses / n
