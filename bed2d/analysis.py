@@ -204,11 +204,13 @@ def depth_drift_interval(c, std, level: float = 0.95) -> dict:
 
     The ratio of two means with normal errors: its interval holds the ratios r for which
     deep - r shallow is within z errors of 0, so it contains 1 exactly when the two halves
-    differ by less than z errors ("sigmas": their difference over its error). The depths are
-    taken as independent (their residuals are uncorrelated between depths, docs/validation.md
-    1h). Unbounded when the shallow mean is not resolved from 0; NaN where an error is missing.
-    A percentile interval of the bootstrapped ratio was too narrow: it excluded 1 on 8-14 %
-    of sets on which one d1 holds exactly.
+    differ by less than z errors ("sigmas": their difference over its error). Unbounded when
+    the shallow mean is not resolved from 0; NaN where an error is missing.
+
+    The depths are taken as independent. The correlation that either bootstrap finds between
+    them varies from set to set by 0.3-0.5 at the check's size, about a mean near 0, and using
+    it raised the false alarms on exact-law sets from 5.5 % to 9 % (docs/validation.md 1h).
+    The percentile interval of the bootstrapped ratio used before excluded 1 on 8-15 % of them.
     """
     c, std = np.asarray(c, dtype=float), np.asarray(std, dtype=float)
     fitted = np.nonzero(np.isfinite(c))[0]

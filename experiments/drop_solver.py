@@ -16,7 +16,7 @@ one's ratio with its standard error (noisier: one bed's d1 scatters by about
 deeper fixed depths over the shallower ones) and the per-depth coefficients
 are fitted on all drops of an arm, with errors from resampling whole
 realizations (the same ones in every arm), the drift's 95 % interval from those
-errors (delta method), and a chi^2 of the per-depth values about one value.
+errors (Fieller), and a chi^2 of the per-depth values about one value.
 
 Writes ``drop_solver_depths_<depths>.csv`` and ``.md`` in --out; finished drops
 are kept, so a second run only adds what is missing (and a run with other
@@ -153,7 +153,7 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
              "default solver settled. Ratios to the reference: of the fits pooled over all realizations, with a "
              "95 % interval from resampling whole realizations (the same picks in both arms); and the geometric "
              "mean over realizations of each one's ratio, +- its standard error (relative). The drift interval "
-             "follows from the per-depth errors over realizations.", "",
+             "follows from the per-depth errors over realizations (Fieller).", "",
              f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference: pooled [95 %]; per realization | "
              f"(k/m)/(g/D_b) | ratio: pooled [95 %]; per realization | D_b/d1 at {head} D_b "
              "(+- over realizations) | chi^2 / dof of one value at every depth (p) | deep/shallow [95 %] "
