@@ -25,11 +25,11 @@ NOT_SHOWN_IN_2D = {
     "(c)": "single fixed depths scatter beyond the rule on these 48 drops: D_b/d1 0.41, 0.53, 0.16, 1.03 "
            "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 2.8 errors high, beyond the 2.50 that keep "
            "false alarms at 5 % over 4 depths; chi^2 about one value 15.1/3), though there is no drift "
-           "(deep/shallow half 1.26, 95 % interval 0.73-2.25); on 256 drops the coefficient is flat from "
+           "(deep/shallow half 1.26, 95 % interval 0.70-2.48); on 256 drops the coefficient is flat from "
            "0.5 to 1.5 D_b but for a band near 1.25 D_b, in a pattern common to all beds that moves with the "
-           "iteration count, not with dt; (c) passes on 4 of 5 sets of 48 drops and fails on these seeds in "
-           "every centre-line variant tried, not with an impact point of its own for each drop; on "
-           "synthetic sets where the law holds exactly it fails 8 % (docs/validation.md 1d-1h)",
+           "iteration count, not with dt; (c) passes on 4 of 5 sets of 48 drops, and these seeds pass it "
+           "with the tree broadphase or jittered speeds only; on synthetic sets where the law holds "
+           "exactly it fails 6 % (docs/validation.md 1d-1i)",
 }
 
 
