@@ -209,7 +209,7 @@ def depth_drift_interval(c, std, level: float = 0.95) -> dict:
 
     The depths are taken as independent. The correlation that either bootstrap finds between
     them varies from set to set by 0.3-0.5 at the check's size, about a mean near 0, and using
-    it raised the false alarms on exact-law sets from 5.5 % to 9 % (docs/validation.md 1h).
+    it raised the false alarms on exact-law sets from 5.5 % to 9 % (docs/validation.md 1i).
     The percentile interval of the bootstrapped ratio used before excluded 1 on 8-15 % of them.
     """
     c, std = np.asarray(c, dtype=float), np.asarray(std, dtype=float)

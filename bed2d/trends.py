@@ -13,7 +13,7 @@ it applied, so a failure reads as physics, not as a bare assertion:
     depths over that of the shallower half is within DRIFT_TOL of 1 or not
     resolved from 1 (its 95 % interval contains 1). Each depth's error is the wider of the
     bootstrap over drops and, with 3 or more bed realizations, over whole realizations (drops
-    on one bed share its packing); the drift's interval follows from them (delta method);
+    on one bed share its packing); the drift's interval follows from them (Fieller);
 (d) the friction term rises with depth: k/m > 0, its 95 % interval excludes 0;
 (e) the acceleration jump at stoppage grows with final depth (slope more than
     JUMP_SLOPE_SIGMAS standard errors above 0);

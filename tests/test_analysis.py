@@ -115,7 +115,7 @@ def drifting_drops(c_of_depth, seeds=(0, 1), n_speeds=10, dt=1e-4):
 
 def test_a_drag_that_weakens_with_depth_shows_as_drift():
     # c falls from 1/D1 at the surface to a third of it at 1 D_b, as in the 2D beds; 20 speeds,
-    # since on 10 the drift's interval (delta method, depths independent) reaches 1
+    # since on 10 the drift's interval (Fieller, depths independent) reaches 1
     j = analyze(drifting_drops(lambda s: (1 / D1) * np.exp(-s * math.log(3) / D_B), n_speeds=20),
                 AnalysisOptions(n_bootstrap=100)).to_json()
     drift, (lo, hi) = j["drag"]["depth_drift"], j["drag"]["depth_drift_ci95"]
