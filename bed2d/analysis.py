@@ -190,13 +190,19 @@ def depth_drift(per_depth_c, fitted=None) -> np.ndarray:
     depth is left out.
     """
     c = np.asarray(per_depth_c, dtype=float)
-    fitted = np.nonzero(np.isfinite(c) if fitted is None else np.asarray(fitted))[0]
-    half = len(fitted) // 2
-    if half == 0:
+    shallow, deep = _drift_halves(np.isfinite(c) if fitted is None else fitted)
+    if len(deep) == 0:
         return np.full(c.shape[:-1], np.nan)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # an unfitted depth in a resample
-        return np.mean(c[..., fitted[-half:]], axis=-1) / np.mean(c[..., fitted[:half]], axis=-1)
+        return np.mean(c[..., deep], axis=-1) / np.mean(c[..., shallow], axis=-1)
+
+
+def _drift_halves(fitted) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the shallower and the deeper half of the fitted depths (an odd middle one left out)."""
+    idx = np.nonzero(np.asarray(fitted))[0]
+    half = len(idx) // 2
+    return idx[:half], idx[len(idx) - half:]
 
 
 def depth_drift_interval(c, std, level: float = 0.95) -> dict:
@@ -213,12 +219,11 @@ def depth_drift_interval(c, std, level: float = 0.95) -> dict:
     The percentile interval of the bootstrapped ratio used before excluded 1 on 8-15 % of them.
     """
     c, std = np.asarray(c, dtype=float), np.asarray(std, dtype=float)
-    fitted = np.nonzero(np.isfinite(c))[0]
-    half = len(fitted) // 2
+    shallow, deep = _drift_halves(np.isfinite(c))
+    half = len(deep)
     nan = float("nan")
-    if half == 0 or not np.isfinite(std[fitted]).all():
+    if half == 0 or not np.isfinite(std[np.isfinite(c)]).all():
         return {"ci": [nan, nan], "sigmas": nan}
-    deep, shallow = fitted[-half:], fitted[:half]
     x, y = c[deep].mean(), c[shallow].mean()
     var_x, var_y = np.sum(std[deep] ** 2) / half**2, np.sum(std[shallow] ** 2) / half**2
     z2 = stats.norm.isf((1 - level) / 2) ** 2
