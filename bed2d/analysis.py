@@ -512,6 +512,32 @@ def between_realizations(drops, points: DepthPoints, n_depths: int, opts: Analys
     return out
 
 
+class PooledFit:
+    """The pooled D_b/d1 and (k/m)/(g/D_b) of a result's drops on any multiset of its realizations.
+
+    For resampling whole realizations (bed seeds) without analysing again: each
+    seed's fixed-depth points and friction-collapse samples are kept, and the
+    collapse is linear in c, so a resample is one joint fit and one line.
+    """
+
+    def __init__(self, res: ForceLawResult):
+        self.res = res
+        seed = np.array([d.seed for d in res.drops])
+        self.seeds = sorted(int(s) for s in np.unique(seed))
+        self.rows = {s: np.nonzero(seed[res.points.run] == s)[0] for s in self.seeds}
+        self.samples = {}
+        for s in self.seeds:
+            mine = [d for d in res.drops if d.seed == s]
+            depth, f0, _ = collapse_samples(mine, 0.0)
+            self.samples[s] = (depth, f0, f0 - collapse_samples(mine, 1.0)[1])  # f0 - f(c=1) = v^2
+
+    def __call__(self, seeds) -> tuple[float, float]:
+        points = self.res.points.subset(np.concatenate([self.rows[s] for s in seeds]))
+        c = joint_fit(points, len(self.res.depths))["c"]
+        depth, f0, v2 = (np.concatenate(x) for x in zip(*(self.samples[s] for s in seeds)))
+        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
+
+
 def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int,
                                      opts: AnalysisOptions) -> list[float]:
     """Std of each per-depth c_i over resamples of whole realizations."""

@@ -36,8 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import (AnalysisOptions, analyze, collapse_samples, depth_drift, depth_drift_interval, depth_scatter,
-                            fit_linear_friction, joint_fit)
+from bed2d.analysis import AnalysisOptions, PooledFit, analyze, depth_drift, depth_drift_interval, depth_scatter
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -103,27 +102,6 @@ def summarize(name: str, res, ref) -> dict:
     row["final_depth_change"] = float(rel.mean())
     row["final_depth_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
     return row
-
-
-class PooledFit:
-    """Pooled D_b/d1 and (k/m)/(g/D_b) of an arm's drops on any multiset of its seeds (a resample)."""
-
-    def __init__(self, res):
-        self.res = res
-        seed = np.array([d.seed for d in res.drops])
-        self.rows = {s: np.nonzero(seed[res.points.run] == s)[0] for s in np.unique(seed)}
-        # the friction collapse is linear in c: keep each seed's samples at c = 0 and their v^2
-        self.samples = {}
-        for s in self.rows:
-            mine = [d for d in res.drops if d.seed == s]
-            depth, f0, _ = collapse_samples(mine, 0.0)
-            self.samples[s] = (depth, f0, f0 - collapse_samples(mine, 1.0)[1])
-
-    def __call__(self, seeds) -> tuple[float, float]:
-        points = self.res.points.subset(np.concatenate([self.rows[s] for s in seeds]))
-        c = joint_fit(points, len(self.res.depths))["c"]
-        depth, f0, v2 = (np.concatenate(x) for x in zip(*(self.samples[s] for s in seeds)))
-        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
 
 
 def pooled_ratios(res, ref, seeds, n_resamples: int = N_RESAMPLES) -> dict:

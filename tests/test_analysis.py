@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bed2d import forcelaw
-from bed2d.analysis import AnalysisOptions, DropData, analyze, depth_drift_interval
+from bed2d.analysis import AnalysisOptions, DropData, PooledFit, analyze, depth_drift_interval
 from bed2d.trajectory import Trajectory, summarize
 
 D_B = 0.016
@@ -206,6 +206,17 @@ def test_error_between_realizations_sees_what_the_drop_bootstrap_misses():
     lo, hi = differ["drag"]["depth_drift_ci95"]
     assert lo < differ["drag"]["depth_drift"] < hi
     assert np.ptp(differ["drag"]["depth_drift_ci95"]) > np.ptp(alike["drag"]["depth_drift_ci95"])
+
+
+def test_pooled_fit_of_every_realization_is_the_analysis(result):
+    fit = PooledFit(result)
+    assert fit.seeds == [0, 1, 2, 3]
+    c, k = fit(fit.seeds)
+    assert c == pytest.approx(result.joint["c"] * D_B, rel=1e-9)
+    assert k == pytest.approx(result.k_over_m * D_B / 9.81, rel=1e-9)
+    # a resample counts each realization as often as it is drawn
+    assert np.allclose(fit([0, 0, 1, 1]), fit([0, 1]))
+    assert not np.allclose(fit([0, 0, 1]), fit([0, 1]))
 
 
 def test_no_error_between_realizations_from_two_beds():
