@@ -485,7 +485,7 @@ def between_realizations(drops, points: DepthPoints, n_depths: int, opts: Analys
     """c = 1/d1 and k/m fitted on each bed realization alone; their standard errors over realizations.
 
     Drops on one bed share its force chains, so the bootstrap over drops
-    under-covers (about 1.7x at 8 realizations, docs/validation.md section 4);
+    under-covers d1 (by 1.15-1.5x on the default, docs/validation.md section 4);
     the spread between separate fits is the honest error of a pooled value.
     The per-depth coefficients, too noisy to fit on one bed, get theirs from
     resampling whole realizations (pooled fits of each resample).

@@ -1,14 +1,24 @@
 """How many bed realizations the default needs for 10 % confidence intervals on d1 and k/m.
 
-    python experiments/ensembles.py [--out experiments/output/ensembles] [--seeds 1 2 3 4 5 6 7 8] [--heights 8]
+    python experiments/ensembles.py [--out experiments/output/ensembles] [--seeds 1 2 ... 32] [--heights 8]
 
 Each seed is one bed realization with drops at --heights impact speeds (0 to
-7 sqrt(g D_b)). The force law is fitted on each realization alone; the spread of
-those fits between realizations gives the standard error of an ensemble of n
-realizations, sigma_1 / sqrt(n), to set against the bootstrap interval of the
-pooled fit. Writes ``ensembles.csv`` and ``ensembles.md`` in --out; finished
-drops are kept. With ``--out`` pointing at the convergence study's folder, its
-reference drops (seeds 1-3) are reused.
+7 sqrt(g D_b)). Two answers, side by side:
+
+* from the spread of single-realization fits (of D_b/d1 and k/m, the
+  fitted parameters): an ensemble of n has the standard error sd_1 /
+  sqrt(n), so a 95 % half-width of 10 % needs n = (1.96 sd_1 / (0.10 mean))^2;
+* from resampling: n realizations drawn with replacement from those run,
+  the pooled fit of each draw; the 2.5-97.5 % percentiles of those fits give
+  the 95 % interval an ensemble of n would have. It needs no normal tails,
+  and pools the drops as a user's analysis does. The realizations needed
+  scale the half-width of all of them as 1/sqrt(n); the smaller n show how
+  well that holds.
+
+Writes ``ensembles.csv`` (one row per quantity and ensemble size) and
+``ensembles.md`` in --out; finished drops are kept. The default's 256 drops
+(32 realizations x 8 speeds) take about 25 minutes on 2 cores, and the beds
+about 4 more.
 """
 
 from __future__ import annotations
@@ -20,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bed2d.analysis import AnalysisOptions, analyze
+from bed2d.analysis import AnalysisOptions, PooledFit, analyze
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, load_config
@@ -29,67 +39,112 @@ from bed2d.sweep import SweepSpec, run_sweep
 TARGET = 0.10
 """Wanted half-width of the 95 % interval, relative to the value."""
 
-
-def fit(runs, n_bootstrap: int) -> dict:
-    j = analyze([r for r in runs if r.ok], AnalysisOptions(n_bootstrap=n_bootstrap)).to_json()
-    return {"d1/D_b": j["drag"]["d1/D_b"], "(k/m)/(g/D_b)": j["friction"]["(k/m)/(g/D_b)"],
-            "d1/D_b_ci95": [x / j["projectile_diameter"] for x in j["drag"]["d1_ci95"]],
-            "(k/m)/(g/D_b)_ci95": [x * j["projectile_diameter"] / G for x in j["friction"]["k_over_m_ci95"]],
-            "depth_drift": j["drag"]["depth_drift"], "depth_drift_ci95": j["drag"]["depth_drift_ci95"],
-            "n_drops": j["n_drops"]}
+ENSEMBLE_SIZES = (2, 4, 6, 8, 16, 32)
+N_RESAMPLES = 1000
+QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)")
 
 
-def main() -> None:
+def half_widths(fits: np.ndarray, pooled: tuple[float, float]) -> dict[str, float]:
+    """Relative 95 % half-widths of d1 and k/m from resampled (D_b/d1, (k/m)/(g/D_b)) fits.
+
+    d1 = D_b / (D_b/d1): its interval is the reciprocal of D_b/d1's, unbounded (inf)
+    where D_b/d1's reaches 0.
+    """
+    (c_lo, c_hi), (k_lo, k_hi) = np.percentile(fits, [2.5, 97.5], axis=0).T
+    c, k = pooled
+    d1 = (1 / c_lo - 1 / c_hi) / 2 * c if c_lo > 0 else math.inf
+    return {"d1/D_b": float(d1), "(k/m)/(g/D_b)": float((k_hi - k_lo) / 2 / k)}
+
+
+def by_ensemble_size(fit: PooledFit, sizes, n_resamples: int = N_RESAMPLES, seed: int = 0) -> dict[int, dict]:
+    """For each n: relative 95 % half-widths of the pooled d1 and k/m over draws of n realizations."""
+    rng = np.random.default_rng(seed)
+    pooled = fit(fit.seeds)
+    return {n: half_widths(np.array([fit(list(rng.choice(fit.seeds, n))) for _ in range(n_resamples)]), pooled)
+            for n in sizes}
+
+
+def realizations_needed(width: float, n: int) -> int | None:
+    """Realizations for a 95 % half-width of TARGET, from the half-width of n of them, scaled as 1/sqrt(n).
+
+    None where the interval of n is unbounded.
+    """
+    return math.ceil(n * (width / TARGET) ** 2) if math.isfinite(width) else None
+
+
+def summarize(res, sizes=ENSEMBLE_SIZES, n_resamples: int = N_RESAMPLES) -> list[dict]:
+    """One row per quantity and ensemble size n (sizes above the realizations run are left out)."""
+    fit = PooledFit(res)
+    c, k = fit(fit.seeds)
+    pooled = {"d1/D_b": 1 / c, "(k/m)/(g/D_b)": k}
+    # single fits as fitted: D_b/d1 (linear in the data; one bed's d1 = D_b/(D_b/d1) can blow up)
+    single = {"d1/D_b": np.array(res.realizations["c"]) * res.diameter,
+              "(k/m)/(g/D_b)": np.array(res.realizations["k_over_m"]) * res.diameter / G}
+    sizes = sorted({n for n in sizes if n < len(fit.seeds)} | {len(fit.seeds)})
+    widths = by_ensemble_size(fit, sizes, n_resamples)
+    rows = []
+    for q in QUANTITIES:
+        mean, sd = float(single[q].mean()), float(single[q].std(ddof=1))
+        need = realizations_needed(widths[len(fit.seeds)][q], len(fit.seeds))
+        rows += [{"quantity": q, "pooled": pooled[q], "n_realizations_run": len(fit.seeds),
+                  "single_mean": mean, "single_sd": sd, "single_relative_sd": sd / mean,
+                  "needed_from_single_sd": math.ceil((1.96 * sd / (TARGET * mean)) ** 2),
+                  "ensemble_size": n, "ci95_half_width_rel": widths[n][q],
+                  "needed_from_resampling": need} for n in sizes]
+    return rows
+
+
+def to_markdown(rows: list[dict], res, title: str, n_resamples: int = N_RESAMPLES) -> str:
+    seeds = res.realizations["seed"]
+    sizes = [r["ensemble_size"] for r in rows if r["quantity"] == QUANTITIES[0]]
+    lines = [f"# Ensemble size for 10 % intervals ({title})", "",
+             f"{len(seeds)} realizations ({len(res.drops)} drops at rest). Single realizations "
+             "(each bed fitted alone):", "",
+             "| seed | " + " | ".join(str(s) for s in seeds) + " |", "|---|" + "---|" * len(seeds),
+             "| D_b/d1 | " + " | ".join(f"{c * res.diameter:.2f}" for c in res.realizations["c"]) + " |",
+             "| (k/m)/(g/D_b) | " + " | ".join(f"{k * res.diameter / G:.2f}" for k in res.realizations["k_over_m"])
+             + " |", "",
+             f"Relative 95 % half-width of the pooled fit of n realizations ({n_resamples} draws of n "
+             "with replacement):", "",
+             "| quantity | pooled, all | single fits: mean, sd (D_b/d1 for d1) | "
+             + " | ".join(f"n = {n}" for n in sizes) + " | n for 10 %: resampled | from the single fits' sd |",
+             "|---|---|---|" + "---|" * len(sizes) + "---|---|"]
+    for q in QUANTITIES:
+        r = [x for x in rows if x["quantity"] == q]
+        need = r[0]["needed_from_resampling"] or "unbounded"
+        lines.append(f"| {q} | {r[0]['pooled']:.3f} | {r[0]['single_mean']:.2f}, {r[0]['single_sd']:.2f} "
+                     f"({r[0]['single_relative_sd']:.0%}) | " + " | ".join(f"{x['ci95_half_width_rel']:.0%}" for x in r)
+                     + f" | {need} | {r[0]['needed_from_single_sd']} |")
+    lines += ["", f"Resampled: the half-width of all {sizes[-1]} scaled as 1/sqrt(n) (the columns show how well "
+              "that scaling holds); from the single fits: (1.96 sd / (0.10 mean))^2."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("experiments/output/ensembles"))
     ap.add_argument("--config", help="TOML configuration (default: the embedded one)")
-    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 9)))
+    ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 33)))
     ap.add_argument("--heights", type=int, default=8)
     ap.add_argument("--workers", type=int)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    if len(set(args.seeds)) < 3:
+        ap.error(f"--seeds {' '.join(map(str, args.seeds))}: need at least 3 different realizations")
     base = load_config(args.config)
-    spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
-    sweep = run_sweep(base, spec, args.out, workers=args.workers, progress=Progress())
-    by_seed: dict[int, list] = {}
-    for r in sweep.runs:
-        by_seed.setdefault(r.config.bed.seed, []).append(r)
-    rows = [{"seed": s, **fit(runs, 200)} for s, runs in sorted(by_seed.items())]
-    pooled = fit(sweep.runs, 500)
-    lines = [f"# Ensemble size for 10 % intervals ({args.config or 'default configuration'})", "",
-             f"{len(rows)} realizations x {args.heights} impact speeds; each realization fitted alone, "
-             f"and all {pooled['n_drops']} drops pooled.", "",
-             "| seed | d1/D_b | (k/m)/(g/D_b) |", "|---|---|---|"]
-    lines += [f"| {r['seed']} | {r['d1/D_b']:.3f} | {r['(k/m)/(g/D_b)']:.3f} |" for r in rows]
-    summary = []
-    for q in ("d1/D_b", "(k/m)/(g/D_b)"):
-        vals = np.array([r[q] for r in rows])
-        mean, sd = float(vals.mean()), float(vals.std(ddof=1))
-        need = math.ceil((1.96 * sd / (TARGET * mean)) ** 2)
-        lo, hi = pooled[f"{q}_ci95"]
-        summary.append({"quantity": q, "mean_of_realizations": mean, "sd_between_realizations": sd,
-                        "relative_sd": sd / mean, "realizations_for_10pct_ci95": need,
-                        "pooled": pooled[q], "pooled_ci95_lo": lo, "pooled_ci95_hi": hi,
-                        "pooled_ci95_half_width_rel": (hi - lo) / 2 / pooled[q],
-                        "n_realizations": len(rows)})
-    lines += ["", "| quantity | mean of realizations | sd between realizations | realizations for a 95 % "
-              "half-width of 10 % | pooled fit [95 % bootstrap] | pooled half-width |", "|---|---|---|---|---|---|"]
-    for s in summary:
-        lines.append(f"| {s['quantity']} | {s['mean_of_realizations']:.3f} | {s['sd_between_realizations']:.3f} "
-                     f"({s['relative_sd']:.0%}) | {s['realizations_for_10pct_ci95']} | {s['pooled']:.3f} "
-                     f"[{s['pooled_ci95_lo']:.3f}, {s['pooled_ci95_hi']:.3f}] | {s['pooled_ci95_half_width_rel']:.0%} |")
-    lines += ["", "Realizations needed: (1.96 sd / (0.10 mean))^2, each realization being "
-              f"{args.heights} drops on one bed.", "",
-              f"Depth drift of the pooled fit (v^2 coefficient of the deeper half of the fixed depths over the "
-              f"shallower half; 1 if d1 is the same at every depth): {pooled['depth_drift']:.2f} "
-              f"[{pooled['depth_drift_ci95'][0]:.2f}, {pooled['depth_drift_ci95'][1]:.2f}] (95 %)."]
+    sweep = run_sweep(base, SweepSpec(seeds=tuple(args.seeds), speeds=args.heights), args.out,
+                      workers=args.workers, progress=Progress())
+    res = analyze([r for r in sweep.runs if r.ok], AnalysisOptions(n_bootstrap=100))
+    rows = summarize(res)
+    text = to_markdown(rows, res, args.config or "default configuration")
     with atomic_write(args.out / "ensembles.csv") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(summary[0]))
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
-        w.writerows(summary)
+        w.writerows(rows)
     with atomic_write(args.out / "ensembles.md") as fh:
-        fh.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
+        fh.write(text)
+    print(text, end="")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

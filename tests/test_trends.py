@@ -6,6 +6,7 @@ exactly as a user's CI would.
 """
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -155,3 +156,21 @@ def test_check_null_main_writes_the_table_of_its_spec(tmp_path):
     text = (tmp_path / "check_null_none.md").read_text()
     assert "step noise 20 m/s^2" in text and "5% in k, 8% in c" in text and "| (c) |" in text
     assert len((tmp_path / "check_null_none.csv").read_text().splitlines()) == 2
+
+
+def test_ensembles_resampled_interval_narrows_with_the_ensemble():
+    ens = load_experiment("ensembles")
+    assert ens.realizations_needed(0.2, 8) == 32 and ens.realizations_needed(math.inf, 8) is None
+    drops = []
+    for seed in range(8):  # beds that differ: d1 alternates between realizations
+        drops += synthetic_drops(d1=(0.02, 0.045)[seed % 2], seeds=(seed,), n_speeds=8, dt=5e-4)
+    res = analyze(drops, AnalysisOptions(n_bootstrap=20))
+    rows = ens.summarize(res, sizes=(2, 4, 16), n_resamples=200)
+    assert [r["ensemble_size"] for r in rows] == [2, 4, 8] * 2  # 16 > the 8 run: the 8 instead
+    width = {r["ensemble_size"]: r["ci95_half_width_rel"] for r in rows if r["quantity"] == "d1/D_b"}
+    assert width[2] > width[4] > width[8]
+    assert 1.5 < width[2] / width[8] < 2.7, width  # about sqrt(4) = 2
+    d1 = rows[0]
+    assert d1["pooled"] == pytest.approx(1 / (res.joint["c"] * res.diameter))
+    assert d1["needed_from_resampling"] == ens.realizations_needed(width[8], 8)
+    assert "| d1/D_b |" in ens.to_markdown(rows, res, "synthetic", n_resamples=200)
