@@ -126,13 +126,17 @@ def read_columns(path: str | Path) -> dict[str, np.ndarray]:
 
 
 class atomic_write:
-    """Open a temporary file beside ``path``; on success rename it over ``path``, else remove it."""
+    """Open a temporary file beside ``path``; on success rename it over ``path``, else remove it.
+
+    The folder of ``path`` is made if it does not exist.
+    """
 
     def __init__(self, path: str | Path, mode: str = "w"):
         self.path = Path(path)
         self.mode = mode
 
     def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
         self.fh = os.fdopen(fd, self.mode)
         return self.fh

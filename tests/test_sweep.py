@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bed2d.cli import main
-from bed2d.record import RUN_FILE, Run
+from bed2d.record import RUN_FILE, Run, atomic_write
 from bed2d.spec import ConfigError
 from bed2d.sweep import FAILED_DIR, RUNS_DIR, SweepSpec, load_sweep, read_table, run_drops, run_key, run_sweep
 
@@ -212,3 +212,14 @@ def test_a_sweep_over_the_iteration_count_shares_one_bed(tmp_path, cache_dir):
     res = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
     assert res.computed == 2 and not res.failed, res.failed
     assert sorted(r.config.solver.iterations for r in res.runs) == [10, 20]
+
+
+def test_atomic_write_makes_its_folder_and_leaves_nothing_on_error(tmp_path):
+    path = tmp_path / "new" / "table.csv"
+    with atomic_write(path) as fh:
+        fh.write("a\n")
+    assert path.read_text() == "a\n"
+    with pytest.raises(RuntimeError), atomic_write(path) as fh:
+        fh.write("b\n")
+        raise RuntimeError("crash mid-write")
+    assert path.read_text() == "a\n" and sorted(p.name for p in path.parent.iterdir()) == ["table.csv"]
