@@ -538,6 +538,32 @@ class PooledFit:
         return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
 
 
+def pooled_ratios(res: ForceLawResult, ref: ForceLawResult, paired: bool, n_resamples: int = 400,
+                  seed: int = 0) -> dict:
+    """Pooled D_b/d1 and (k/m)/(g/D_b) of ``res`` over ``ref``'s, with 95 % intervals from resampling realizations.
+
+    paired: both dropped on the same beds (only the drop phase differs), so both
+    take the same picks of their common seeds and the beds' own noise cancels;
+    otherwise each resamples its own realizations.
+    """
+    arm, base = PooledFit(res), PooledFit(ref)
+    rng = np.random.default_rng(seed)
+    if paired:
+        common = sorted(set(arm.seeds) & set(base.seeds))
+        picks = [(common, common)] + [(p, p) for p in (list(rng.choice(common, len(common)))
+                                                       for _ in range(n_resamples))]
+    else:
+        picks = [(arm.seeds, base.seeds)] + [(list(rng.choice(arm.seeds, len(arm.seeds))),
+                                              list(rng.choice(base.seeds, len(base.seeds))))
+                                             for _ in range(n_resamples)]
+    ratio = np.array([np.divide(arm(a), base(b)) for a, b in picks])
+    out = {}
+    for j, label in enumerate(("D_b/d1", "(k/m)/(g/D_b)")):
+        out[f"{label}_pooled_ratio"] = float(ratio[0, j])
+        out[f"{label}_pooled_ratio_ci95"] = np.percentile(ratio[1:, j], [2.5, 97.5]).tolist()
+    return out
+
+
 def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int,
                                      opts: AnalysisOptions) -> list[float]:
     """Std of each per-depth c_i over resamples of whole realizations."""

@@ -7,8 +7,14 @@ solver iterations, collision slop, container width, fill depth, grains per
 projectile diameter) and the same drops are run: seeds x impact speeds
 0..7 sqrt(g D_b). For each setting it reports final depth at the fastest
 impact, stop time of the fast half, d1, k/m and the per-depth v^2
-coefficients, with error bars from the realizations (bootstrap over drops;
-standard error over seeds for the depth), and the change against the default.
+coefficients, and the change against the default. The error bars come from
+the realizations: d1 and k/m as pooled ratios to the default with 95 %
+intervals from resampling whole realizations (the same picks where the two
+share beds, as the iteration arms do; each its own otherwise), the depth as
+a standard error over seeds. `--only FIELD[=VALUE]` runs some settings only,
+so more seeds can go where they matter::
+
+    python experiments/convergence.py --seeds $(seq 1 32) --only bed.width=0.256 bed.fill_depth
 
 Writes ``convergence.csv``, ``convergence.png`` and ``convergence.md`` (the
 verdict: which settings change the results by less than 5 %) in --out.
@@ -24,17 +30,19 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from bed2d.analysis import AnalysisOptions, analyze
+from bed2d.analysis import MIN_REALIZATIONS, AnalysisOptions, analyze, pooled_ratios
+from bed2d.bed import settling_fields
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, Config, load_config
-from bed2d.sweep import drop_configs, heights_for_speeds, run_drops
+from bed2d.sweep import drop_configs, heights_for_speeds, run_drops, run_key
 
 TOLERANCE = 0.05
 """A setting is converged when the finer value changes every quantity by less than this (relative)."""
@@ -73,13 +81,19 @@ def current(base: Config, field: str):
     return getattr(getattr(base, section), name)
 
 
-def measure(runs, base: Config, options: AnalysisOptions) -> dict:
-    """The quantities compared between settings, with their error bars."""
+def shares_beds(a: Config, b: Config) -> bool:
+    """Whether a and b drop on the same settled beds (seed for seed): only the drop phase differs."""
+    return (dataclasses.replace(a.bed, seed=0) == dataclasses.replace(b.bed, seed=0)
+            and settling_fields(a.solver) == settling_fields(b.solver))
+
+
+def measure(runs, base: Config, options: AnalysisOptions) -> tuple[dict, object]:
+    """The quantities compared between settings, with their error bars; and the analysis (None if too few)."""
     D = base.projectile.diameter
     ok = [r for r in runs if r.ok]
-    row = {"n_drops": len(runs), "n_ok": len(ok)}
+    row = {"n_drops": len(runs), "n_ok": len(ok), "n_realizations": len({r.config.bed.seed for r in ok})}
     if len(ok) < 3:
-        return row
+        return row, None
     res = analyze(ok, options)
     j = res.to_json()
     top = max(r.config.drop.height for r in ok)
@@ -101,10 +115,46 @@ def measure(runs, base: Config, options: AnalysisOptions) -> dict:
         row[f"cD_b@z={abs(p['depth/D_b']):.2f}D_b"] = p["c_alone"] * D if p["c_alone"] is not None else float("nan")
     row["depth_drift"] = j["drag"]["depth_drift"]  # deep half over shallow half; 1 = no drift
     row["depth_drift_lo"], row["depth_drift_hi"] = j["drag"]["depth_drift_ci95"]
-    return row
+    return row, res
+
+
+def ratios_to_reference(res, ref, paired: bool) -> dict:
+    """d1 and k/m over the reference's, pooled, 95 % from resampling realizations (empty below 3 of them)."""
+    if min(len({d.seed for d in x.drops}) for x in (res, ref)) < MIN_REALIZATIONS:
+        return {}
+    r = pooled_ratios(res, ref, paired, n_resamples=N_RESAMPLES)
+    c, (c_lo, c_hi) = r["D_b/d1_pooled_ratio"], r["D_b/d1_pooled_ratio_ci95"]
+    k, (k_lo, k_hi) = r["(k/m)/(g/D_b)_pooled_ratio"], r["(k/m)/(g/D_b)_pooled_ratio_ci95"]
+    return {"paired": paired, "d1/D_b_ratio": 1 / c, "d1/D_b_ratio_lo": 1 / c_hi,
+            "d1/D_b_ratio_hi": 1 / c_lo if c_lo > 0 else math.inf,
+            "(k/m)/(g/D_b)_ratio": k, "(k/m)/(g/D_b)_ratio_lo": k_lo, "(k/m)/(g/D_b)_ratio_hi": k_hi}
 
 
 QUANTITIES = ("depth_top/D_b", "t_stop_fast/T_c", "d1/D_b", "(k/m)/(g/D_b)")
+FITTED = ("d1/D_b", "(k/m)/(g/D_b)")
+N_RESAMPLES = 1000
+
+
+def parse_only(items) -> dict[str, tuple | None]:
+    """``--only`` items, FIELD or FIELD=VALUE: the values to run of each field (None: all of VARIATIONS')."""
+    known = {v.field: v for v in VARIATIONS}
+    only: dict[str, tuple | None] = {}
+    for item in items:
+        field, sep, value = item.partition("=")
+        if field not in known:
+            raise ValueError(f"--only {item}: unknown field (known: {', '.join(known)})")
+        if not sep:
+            only[field] = None
+            continue
+        try:
+            x = type(known[field].values[0])(value)
+        except ValueError:
+            raise ValueError(f"--only {item}: the value must be a number") from None
+        if x not in known[field].values:
+            raise ValueError(f"--only {item}: not one of the values studied ({', '.join(map(str, known[field].values))})")
+        if only.get(field, ()) is not None:
+            only[field] = (*only.get(field, ()), x)
+    return only
 
 
 def main() -> None:
@@ -115,12 +165,17 @@ def main() -> None:
     ap.add_argument("--heights", type=int, default=8)
     ap.add_argument("--max-speed", type=float, default=7.0, help="in units of sqrt(g D_b)")
     ap.add_argument("--workers", type=int)
-    ap.add_argument("--only", nargs="+", help="vary only these fields")
+    ap.add_argument("--only", nargs="+", metavar="FIELD[=VALUE]", help="vary only these fields (or values)")
     ap.add_argument("--depths", type=float, nargs="+", help="fixed depths of the fits / D_b (default: the analysis's)")
     args = ap.parse_args()
+    try:
+        only = parse_only(args.only or [])
+    except ValueError as exc:
+        ap.error(str(exc))
     base = load_config(args.config)
     heights = heights_for_speeds(base.projectile.diameter, args.max_speed, args.heights)
-    variations = [v for v in VARIATIONS if not args.only or v.field in args.only]
+    variations = [v if only.get(v.field) is None else dataclasses.replace(v, values=only[v.field])
+                  for v in VARIATIONS if not only or v.field in only]
     conditions = {("reference", "default"): drop_configs(base, heights, args.seeds)}
     for v in variations:
         for value in v.values:
@@ -129,14 +184,18 @@ def main() -> None:
                 conditions[(v.field, value)] = drop_configs(cfg, heights, args.seeds)
     every = [c for cfgs in conditions.values() for c in cfgs]
     sweep = run_drops(every, args.out, workers=args.workers, progress=Progress())
-    from bed2d.sweep import run_key
     by_key = {run_key(r.config): r for r in sweep.runs}
     options = AnalysisOptions(n_bootstrap=300, **({"depths_in_diameters": tuple(args.depths)} if args.depths else {}))
-    rows = []
+    rows, results = [], []
     for (field, value), cfgs in conditions.items():
         runs = [by_key[run_key(c)] for c in cfgs if run_key(c) in by_key]
-        rows.append({"field": field, "value": value, **measure(runs, cfgs[0], options)})
+        row, res = measure(runs, cfgs[0], options)
+        rows.append({"field": field, "value": value, **row})
+        results.append(res)
     ref = rows[0]
+    for row, res, cfgs in zip(rows[1:], results[1:], list(conditions.values())[1:]):
+        if res is not None and results[0] is not None:
+            row.update(ratios_to_reference(res, results[0], shares_beds(cfgs[0], base)))
     for row in rows:
         for q in QUANTITIES:
             if q in row and q in ref:
@@ -195,6 +254,19 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
     lines += ["", f"Reference half-widths of the 68 % intervals: d1 {rel['d1/D_b']:.1%}, k/m {rel['(k/m)/(g/D_b)']:.1%}; "
               f"depth at the fastest impact {ref.get('depth_top/D_b_err', np.nan) / ref.get('depth_top/D_b', np.nan):.1%} "
               "(standard error over seeds)."]
+    lines += ["", "## d1 and k/m against the default, 95 % from resampling realizations", "",
+              "Pooled fits; paired (the same picks of seeds in both) where the setting drops on the default's "
+              "beds. 'within 5 %': the interval lies inside ±5 %; 'changes': it excludes 1.", "",
+              "| setting | value | realizations | paired | d1 ratio [95 %] | k/m ratio [95 %] | verdict |",
+              "|---|---|---|---|---|---|---|"]
+    for r in rows[1:]:
+        if "d1/D_b_ratio" not in r:
+            continue
+        verdicts = [ratio_verdict(r[f"{q}_ratio_lo"], r[f"{q}_ratio_hi"]) for q in FITTED]
+        lines.append(f"| {r['field']} | {r['value']:g} | {r['n_realizations']} / {ref['n_realizations']} | "
+                     f"{'yes' if r['paired'] else 'no'} | "
+                     + " | ".join(f"{r[f'{q}_ratio']:.2f} [{r[f'{q}_ratio_lo']:.2f}, {r[f'{q}_ratio_hi']:.2f}]"
+                                  for q in FITTED) + f" | d1 {verdicts[0]}, k/m {verdicts[1]} |")
     drift = [k for k in ref if k.startswith("cD_b@")]
     lines += ["", "## Depth drift of the drag (c D_b = D_b/d1 from each depth alone)", "",
               "| setting | value | " + " | ".join(k.removeprefix("cD_b@") for k in drift) + " | deep/shallow [95 %] |",
@@ -206,6 +278,12 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
     lines += ["", "deep/shallow: mean c of the deeper half of the depths over that of the shallower half "
               "(1 if d1 is the same at every depth), 95 % interval from the per-depth errors."]
     return "\n".join(lines) + "\n"
+
+
+def ratio_verdict(lo: float, hi: float) -> str:
+    if 1 - TOLERANCE <= lo and hi <= 1 + TOLERANCE:
+        return "within 5 %"
+    return "changes" if lo > 1 or hi < 1 else "not resolved"
 
 
 def plot(rows, variations, base: Config, path: Path) -> None:
@@ -221,13 +299,18 @@ def plot(rows, variations, base: Config, path: Path) -> None:
                 r = ref if value == current(base, v.field) else _row(rows, v.field, value)
                 if r is None or q not in r:
                     continue
-                if f"{q}_lo" in r:
-                    err = [[r[q] - r[f"{q}_lo"]], [r[f"{q}_hi"] - r[q]]]
-                else:
-                    err = [[r.get(f"{q}_err", 0.0)], [r.get(f"{q}_err", 0.0)]]
                 labels.append(f"{v.field.split('.')[-1]}={value:g}")
-                ys.append(r[q] / ref[q])
-                errs.append(np.array(err).ravel() / ref[q])
+                if r is ref:
+                    ys.append(1.0)
+                    errs.append(np.zeros(2))
+                elif f"{q}_ratio" in r:  # 95 % from resampling realizations
+                    ys.append(r[f"{q}_ratio"])
+                    errs.append(np.array([r[f"{q}_ratio"] - r[f"{q}_ratio_lo"], r[f"{q}_ratio_hi"] - r[f"{q}_ratio"]]))
+                else:  # standard error over seeds, or with fewer than 3 seeds the drop bootstrap's 68 %
+                    err = ([r[q] - r[f"{q}_lo"], r[f"{q}_hi"] - r[q]] if f"{q}_lo" in r
+                           else [r.get(f"{q}_err", 0.0)] * 2)
+                    ys.append(r[q] / ref[q])
+                    errs.append(np.array(err) / ref[q])
         x = np.arange(len(labels))
         ax.errorbar(x, ys, yerr=np.array(errs).T, fmt="o", capsize=3)
         ax.axhspan(1 - TOLERANCE, 1 + TOLERANCE, color="0.85", zorder=0, label=f"±{TOLERANCE:.0%}")
@@ -236,7 +319,9 @@ def plot(rows, variations, base: Config, path: Path) -> None:
         ax.set_title(q)
     axes[0].set_ylabel("value / default value")
     axes[0].legend(loc="upper left", fontsize=8)
-    fig.suptitle(f"bed2d convergence: one setting changed at a time (G = {G} m/s^2)", fontsize=10)
+    fig.suptitle(f"bed2d convergence: one setting changed at a time (G = {G} m/s^2). Error bars: d1 and k/m "
+                 "95 % from resampling realizations (3 or more), else the drops' 68 %; depth and t_stop standard errors",
+                 fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

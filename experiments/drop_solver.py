@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from bed2d.analysis import AnalysisOptions, PooledFit, analyze, depth_drift, depth_drift_interval, depth_scatter
+from bed2d.analysis import AnalysisOptions, analyze, depth_drift, depth_drift_interval, depth_scatter, pooled_ratios
 from bed2d.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -86,7 +86,7 @@ def summarize(name: str, res, ref) -> dict:
         row[f"{label}_se"] = float(np.std(x, ddof=1) / math.sqrt(len(x)) * scale)
         row[f"{label}_ratio"] = float(np.exp(log_ratio.mean())) if ok.any() else float("nan")
         row[f"{label}_ratio_se"] = float(log_ratio.std(ddof=1) / math.sqrt(ok.sum())) if ok.sum() > 2 else float("nan")
-    row.update(pooled_ratios(res, ref, common))
+    row.update(pooled_ratios(res, ref, paired=True, n_resamples=N_RESAMPLES))
     c = np.array([p["c"] for p in res.per_depth])
     std = np.array(res.realizations["per_depth_c_std"])
     row["per_depth_D_b/d1"] = (c * d).tolist()
@@ -102,20 +102,6 @@ def summarize(name: str, res, ref) -> dict:
     row["final_depth_change"] = float(rel.mean())
     row["final_depth_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
     return row
-
-
-def pooled_ratios(res, ref, seeds, n_resamples: int = N_RESAMPLES) -> dict:
-    """Arm over reference of the pooled D_b/d1 and k/m on the same seeds, with a 95 % interval from
-    resampling whole realizations (the same picks in both arms, so the beds' own noise drops out)."""
-    arm, base = PooledFit(res), PooledFit(ref)
-    rng = np.random.default_rng(0)
-    picks = [seeds] + [list(rng.choice(seeds, len(seeds))) for _ in range(n_resamples)]
-    ratio = np.array([np.divide(arm(p), base(p)) for p in picks])
-    out = {}
-    for j, label in enumerate(("D_b/d1", "(k/m)/(g/D_b)")):
-        out[f"{label}_pooled_ratio"] = float(ratio[0, j])
-        out[f"{label}_pooled_ratio_ci95"] = np.percentile(ratio[1:, j], [2.5, 97.5]).tolist()
-    return out
 
 
 def _ratio(row: dict, label: str) -> str:

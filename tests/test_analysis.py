@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bed2d import forcelaw
-from bed2d.analysis import AnalysisOptions, DropData, PooledFit, analyze, depth_drift_interval
+from bed2d.analysis import AnalysisOptions, DropData, PooledFit, analyze, depth_drift_interval, pooled_ratios
 from bed2d.trajectory import Trajectory, summarize
 
 D_B = 0.016
@@ -217,6 +217,18 @@ def test_pooled_fit_of_every_realization_is_the_analysis(result):
     # a resample counts each realization as often as it is drawn
     assert np.allclose(fit([0, 0, 1, 1]), fit([0, 1]))
     assert not np.allclose(fit([0, 0, 1]), fit([0, 1]))
+
+
+def test_pooled_ratios_pair_realizations_only_when_asked(result):
+    paired = pooled_ratios(result, result, paired=True, n_resamples=50)
+    assert paired["D_b/d1_pooled_ratio"] == 1 and paired["D_b/d1_pooled_ratio_ci95"] == [1, 1]
+    unpaired = pooled_ratios(result, result, paired=False, n_resamples=200)
+    lo, hi = unpaired["(k/m)/(g/D_b)_pooled_ratio_ci95"]
+    assert lo < 1 < hi  # each side resamples its own realizations: the beds' noise shows
+    shorter = analyze(synthetic_drops(d1=D1 / 2, seeds=(0, 1, 2, 3), dt=5e-4), AnalysisOptions(n_bootstrap=20))
+    ratio = pooled_ratios(shorter, result, paired=True, n_resamples=100)
+    lo, hi = ratio["D_b/d1_pooled_ratio_ci95"]
+    assert 1.6 < lo < ratio["D_b/d1_pooled_ratio"] < hi < 2.4, ratio
 
 
 def test_no_error_between_realizations_from_two_beds():

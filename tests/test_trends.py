@@ -174,3 +174,20 @@ def test_ensembles_resampled_interval_narrows_with_the_ensemble():
     assert d1["pooled"] == pytest.approx(1 / (res.joint["c"] * res.diameter))
     assert d1["needed_from_resampling"] == ens.realizations_needed(width[8], 8)
     assert "| d1/D_b |" in ens.to_markdown(rows, res, "synthetic", n_resamples=200)
+
+
+def test_convergence_only_picks_fields_and_values_and_pairs_shared_beds():
+    conv = load_experiment("convergence")
+    assert conv.parse_only(["bed.width=0.256", "bed.fill_depth"]) == {"bed.width": (0.256,), "bed.fill_depth": None}
+    assert conv.parse_only(["solver.iterations=30", "solver.iterations=120"]) == {"solver.iterations": (30, 120)}
+    for bad, why in (("bed.foo", "unknown field"), ("bed.width=0.3", "not one of the values"),
+                     ("bed.width=wide", "must be a number")):
+        with pytest.raises(ValueError, match=why):
+            conv.parse_only([bad])
+    from bed2d.spec import Config
+    base = Config()
+    assert conv.shares_beds(conv.vary(base, "solver.iterations", 120), base.replace(bed={"seed": 7}))
+    assert not conv.shares_beds(conv.vary(base, "solver.dt", 5e-5), base)
+    assert not conv.shares_beds(conv.vary(base, "bed.width", 0.256), base)
+    assert [conv.ratio_verdict(*x) for x in ((0.97, 1.04), (0.9, 0.98), (0.9, 1.03))] == [
+        "within 5 %", "changes", "not resolved"]
