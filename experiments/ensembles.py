@@ -72,14 +72,18 @@ def realizations_needed(width: float, n: int) -> int | None:
     return math.ceil(n * (width / TARGET) ** 2) if math.isfinite(width) else None
 
 
+def single_fits(res) -> dict[str, np.ndarray]:
+    """Each realization fitted alone, as fitted: D_b/d1 for d1 (linear in the data; one bed's d1 can blow up)."""
+    return {"d1/D_b": np.array(res.realizations["c"]) * res.diameter,
+            "(k/m)/(g/D_b)": np.array(res.realizations["k_over_m"]) * res.diameter / G}
+
+
 def summarize(res, sizes=ENSEMBLE_SIZES, n_resamples: int = N_RESAMPLES) -> list[dict]:
     """One row per quantity and ensemble size n (sizes above the realizations run are left out)."""
     fit = PooledFit(res)
     c, k = fit(fit.seeds)
     pooled = {"d1/D_b": 1 / c, "(k/m)/(g/D_b)": k}
-    # single fits as fitted: D_b/d1 (linear in the data; one bed's d1 = D_b/(D_b/d1) can blow up)
-    single = {"d1/D_b": np.array(res.realizations["c"]) * res.diameter,
-              "(k/m)/(g/D_b)": np.array(res.realizations["k_over_m"]) * res.diameter / G}
+    single = single_fits(res)
     sizes = sorted({n for n in sizes if n < len(fit.seeds)} | {len(fit.seeds)})
     widths = by_ensemble_size(fit, sizes, n_resamples)
     rows = []
@@ -97,18 +101,19 @@ def summarize(res, sizes=ENSEMBLE_SIZES, n_resamples: int = N_RESAMPLES) -> list
 def to_markdown(rows: list[dict], res, title: str, n_resamples: int = N_RESAMPLES) -> str:
     seeds = res.realizations["seed"]
     sizes = [r["ensemble_size"] for r in rows if r["quantity"] == QUANTITIES[0]]
+    single = single_fits(res)
     lines = [f"# Ensemble size for 10 % intervals ({title})", "",
              f"{len(seeds)} realizations ({len(res.drops)} drops at rest). Single realizations "
              "(each bed fitted alone):", "",
-             "| seed | " + " | ".join(str(s) for s in seeds) + " |", "|---|" + "---|" * len(seeds),
-             "| D_b/d1 | " + " | ".join(f"{c * res.diameter:.2f}" for c in res.realizations["c"]) + " |",
-             "| (k/m)/(g/D_b) | " + " | ".join(f"{k * res.diameter / G:.2f}" for k in res.realizations["k_over_m"])
-             + " |", "",
-             f"Relative 95 % half-width of the pooled fit of n realizations ({n_resamples} draws of n "
-             "with replacement):", "",
-             "| quantity | pooled, all | single fits: mean, sd (D_b/d1 for d1) | "
-             + " | ".join(f"n = {n}" for n in sizes) + " | n for 10 %: resampled | from the single fits' sd |",
-             "|---|---|---|" + "---|" * len(sizes) + "---|---|"]
+             "| seed | " + " | ".join(str(s) for s in seeds) + " |", "|---|" + "---|" * len(seeds)]
+    lines += [f"| {label} | " + " | ".join(f"{x:.2f}" for x in single[q]) + " |"
+              for q, label in zip(QUANTITIES, ("D_b/d1", "(k/m)/(g/D_b)"))]
+    lines += ["",
+              f"Relative 95 % half-width of the pooled fit of n realizations ({n_resamples} draws of n "
+              "with replacement):", "",
+              "| quantity | pooled, all | single fits: mean, sd (D_b/d1 for d1) | "
+              + " | ".join(f"n = {n}" for n in sizes) + " | n for 10 %: resampled | from the single fits' sd |",
+              "|---|---|---|" + "---|" * len(sizes) + "---|---|"]
     for q in QUANTITIES:
         r = [x for x in rows if x["quantity"] == q]
         need = r[0]["needed_from_resampling"] or "unbounded"

@@ -28,7 +28,8 @@ NOT_SHOWN_IN_2D = {
            "false alarms at 5 % over 4 depths; chi^2 about one value 15.1/3), though there is no drift "
            "(deep/shallow half 1.26, 95 % interval 0.70-2.48); on 256 drops the coefficient is flat from "
            "0.5 to 1.5 D_b but for a band near 1.25 D_b, in a pattern common to all beds that moves with the "
-           "iteration count, not with dt, and is gone in a box twice as wide or deep; (c) passes on 4 of 5 sets of 48 drops, and these seeds pass it "
+           "iteration count, not with dt, and is gone in a box twice as wide or deep; (c) passes on 4 of 5 "
+           "sets of 48 drops, and these seeds pass it "
            "with the tree broadphase or jittered speeds only; on synthetic sets where the law holds "
            "exactly it fails 6 % (docs/validation.md 1d-1i)",
 }
