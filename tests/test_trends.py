@@ -132,6 +132,17 @@ def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
     assert [r["seeds"] for r in rows] == ["0-1", "2-3"]  # seed 4 is a remainder
     assert all(r[x] for r in rows for x in LABELS), [r["measured"] for r in rows]
     assert "2 of 2" in module.to_markdown(rows, ["synthetic"])
+    whole = module.check_groups(synthetic_drops(noise=5.0, seeds=(0, 1, 2, 3, 4)), 4, AnalysisOptions(n_bootstrap=50))
+    text = module.to_markdown(rows + whole, ["synthetic"])
+    # one row per set size in the summary: 2 sets of 2 seeds, 1 set of 4
+    assert "| 2 | 2 | " in text and "| 4 | 1 | " in text and "## Sets of 4 realizations" in text, text
+
+
+def test_check_reliability_refuses_a_set_size_below_one(tmp_path, capsys):
+    module = load_experiment("check_reliability")
+    with pytest.raises(SystemExit) as exc:
+        module.main([str(tmp_path), "--group", "6", "0"])
+    assert exc.value.code == 2 and "--group: must be at least 1, got 0" in capsys.readouterr().err
 
 
 def test_check_null_sets_recover_one_drag_coefficient_without_noise():
