@@ -31,7 +31,8 @@ NOT_SHOWN_IN_2D = {
            "iteration count, not with dt, and is gone in a box twice as wide or deep; (c) passes on 4 of 5 "
            "sets of 48 drops, and these seeds pass it "
            "with the tree broadphase or jittered speeds only; on synthetic sets where the law holds "
-           "exactly it fails 6 % (docs/validation.md 1d-1i)",
+           "exactly it fails 6 %; on all 256 drops it fails in the default box and in the boxes twice as "
+           "wide and twice as deep, each at another depth (docs/validation.md 1d-1j)",
 }
 
 
