@@ -5,9 +5,11 @@
 One setting at a time is changed from the default configuration (time step,
 solver iterations, collision slop, container width, fill depth, grains per
 projectile diameter) and the same drops are run: seeds x impact speeds
-0..7 sqrt(g D_b). For each setting it reports final depth at the fastest
-impact, stop time of the fast half, d1, k/m and the per-depth v^2
-coefficients, and the change against the default. The error bars come from
+0..7 sqrt(g D_b). The bed twice as deep drops with 120 solver iterations, not
+60: a pile twice as deep needs them (docs/validation.md 3). For each setting
+it reports final depth at the fastest impact, stop time of the fast half,
+d1, k/m and the per-depth v^2 coefficients, and the change against the
+default. The error bars come from
 the realizations: d1 and k/m as pooled ratios to the default with 95 %
 intervals from resampling whole realizations (the same picks where the two
 share beds, as the iteration arms do; each its own otherwise), the depth as
@@ -55,6 +57,20 @@ class Variation:
     field: str
     values: tuple
     finer: str  # which way is "more accurate": "smaller" or "larger"
+    also: tuple[tuple[str, object], ...] = ()  # (field, value) set with every value but the default's
+
+    def configure(self, base: Config, value) -> Config:
+        """The configuration of one value: the base with ``field`` (and, off the default, ``also``) set."""
+        if value == current(base, self.field):
+            return base
+        cfg = vary(base, self.field, value)
+        for field, x in self.also:
+            cfg = vary(cfg, field, x)
+        return cfg
+
+    def label(self, value) -> str:
+        extra = [f"{f.split('.')[-1]}={x:g}" for f, x in self.also]
+        return f"{self.field.split('.')[-1]}={value:g}" + (f" ({', '.join(extra)})" if extra else "")
 
 
 VARIATIONS = (
@@ -62,7 +78,9 @@ VARIATIONS = (
     Variation("solver.iterations", (15, 30, 60, 120), "larger"),  # the drop phase's; settling keeps settle_iterations
     Variation("solver.collision_slop", (0.01, 0.005), "smaller"),
     Variation("bed.width", (0.128, 0.192, 0.256), "larger"),
-    Variation("bed.fill_depth", (0.072, 0.144), "larger"),
+    # twice as deep needs twice the drop iterations: at 60 its d1 and k/m are those of an unconverged solver
+    # (docs/validation.md 3: D_b/d1 1.37 times the default's at 60, 1.02 at 120)
+    Variation("bed.fill_depth", (0.072, 0.144), "larger", also=(("solver.iterations", 120),)),
     Variation("grains_per_diameter", (8, 12), "larger"),
 )
 
@@ -177,11 +195,13 @@ def main() -> None:
     variations = [v if only.get(v.field) is None else dataclasses.replace(v, values=only[v.field])
                   for v in VARIATIONS if not only or v.field in only]
     conditions = {("reference", "default"): drop_configs(base, heights, args.seeds)}
+    also = {}
     for v in variations:
         for value in v.values:
-            cfg = vary(base, v.field, value)
+            cfg = v.configure(base, value)
             if cfg != base:
                 conditions[(v.field, value)] = drop_configs(cfg, heights, args.seeds)
+                also[(v.field, value)] = ", ".join(f"{f}={x:g}" for f, x in v.also)
     every = [c for cfgs in conditions.values() for c in cfgs]
     sweep = run_drops(every, args.out, workers=args.workers, progress=Progress())
     by_key = {run_key(r.config): r for r in sweep.runs}
@@ -190,7 +210,7 @@ def main() -> None:
     for (field, value), cfgs in conditions.items():
         runs = [by_key[run_key(c)] for c in cfgs if run_key(c) in by_key]
         row, res = measure(runs, cfgs[0], options)
-        rows.append({"field": field, "value": value, **row})
+        rows.append({"field": field, "value": value, "also": also.get((field, value), ""), **row})
         results.append(res)
     ref = rows[0]
     for row, res, cfgs in zip(rows[1:], results[1:], list(conditions.values())[1:]):
@@ -247,7 +267,8 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
             changes = [r.get(f"{q}_change", float("nan")) for q in QUANTITIES]
             ok = all(abs(c) < TOLERANCE for c in changes if math.isfinite(c)) and all(map(math.isfinite, changes))
             finer = (value < default) == (v.finer == "smaller")
-            lines.append(f"| {v.field} | {value:g} ({default:g}){' finer' if finer else ' coarser'} | "
+            lines.append(f"| {v.field} | {value:g} ({default:g}){' finer' if finer else ' coarser'}"
+                         f"{' with ' + r['also'] if r['also'] else ''} | "
                          f"{r['n_ok']}/{r['n_drops']} | " + " | ".join(f"{c:+.1%}" for c in changes)
                          + f" | {'yes' if ok else 'NO'} |")
     rel = {q: ((ref.get(f"{q}_hi", np.nan) - ref.get(f"{q}_lo", np.nan)) / 2 / ref.get(q, np.nan)) for q in ("d1/D_b", "(k/m)/(g/D_b)")}
@@ -263,7 +284,8 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
         if "d1/D_b_ratio" not in r:
             continue
         verdicts = [ratio_verdict(r[f"{q}_ratio_lo"], r[f"{q}_ratio_hi"]) for q in FITTED]
-        lines.append(f"| {r['field']} | {r['value']:g} | {r['n_realizations']} / {ref['n_realizations']} | "
+        lines.append(f"| {r['field']} | {r['value']:g}{' with ' + r['also'] if r['also'] else ''} | "
+                     f"{r['n_realizations']} / {ref['n_realizations']} | "
                      f"{'yes' if r['paired'] else 'no'} | "
                      + " | ".join(f"{r[f'{q}_ratio']:.2f} [{r[f'{q}_ratio_lo']:.2f}, {r[f'{q}_ratio_hi']:.2f}]"
                                   for q in FITTED) + f" | d1 {verdicts[0]}, k/m {verdicts[1]} |")
@@ -272,7 +294,8 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
               "| setting | value | " + " | ".join(k.removeprefix("cD_b@") for k in drift) + " | deep/shallow [95 %] |",
               "|---|---|" + "---|" * (len(drift) + 1)]
     for r in rows:
-        lines.append(f"| {r['field']} | {r['value']} | " + " | ".join(f"{r.get(k, float('nan')):.3g}" for k in drift)
+        lines.append(f"| {r['field']} | {r['value']}{' with ' + r['also'] if r['also'] else ''} | "
+                     + " | ".join(f"{r.get(k, float('nan')):.3g}" for k in drift)
                      + f" | {r.get('depth_drift', math.nan):.2f} [{r.get('depth_drift_lo', math.nan):.2f}, "
                      f"{r.get('depth_drift_hi', math.nan):.2f}] |")
     lines += ["", "deep/shallow: mean c of the deeper half of the depths over that of the shallower half "
@@ -299,7 +322,7 @@ def plot(rows, variations, base: Config, path: Path) -> None:
                 r = ref if value == current(base, v.field) else _row(rows, v.field, value)
                 if r is None or q not in r:
                     continue
-                labels.append(f"{v.field.split('.')[-1]}={value:g}")
+                labels.append(v.label(value) if r is not ref else f"{v.field.split('.')[-1]}={value:g}")
                 if r is ref:
                     ys.append(1.0)
                     errs.append(np.zeros(2))

@@ -202,5 +202,9 @@ def test_convergence_only_picks_fields_and_values_and_pairs_shared_beds():
     assert conv.shares_beds(conv.vary(base, "solver.iterations", 120), base.replace(bed={"seed": 7}))
     assert not conv.shares_beds(conv.vary(base, "solver.dt", 5e-5), base)
     assert not conv.shares_beds(conv.vary(base, "bed.width", 0.256), base)
+    fill = next(v for v in conv.VARIATIONS if v.field == "bed.fill_depth")
+    deep = fill.configure(base, 0.144)  # the deeper bed takes the iterations it needs; the default stays itself
+    assert (deep.bed.fill_depth, deep.solver.iterations) == (0.144, 120) and fill.configure(base, 0.072) == base
+    assert fill.label(0.144) == "fill_depth=0.144 (iterations=120)"
     assert [conv.ratio_verdict(*x) for x in ((0.97, 1.04), (0.9, 0.98), (0.9, 1.03))] == [
         "within 5 %", "changes", "not resolved"]
