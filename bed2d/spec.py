@@ -191,7 +191,8 @@ class SolverSpec(_Spec):
     dt: float = _spec_field(1e-4, _positive("s", "time step"))
     iterations: int = _spec_field(60, _positive(
         "", "solver iterations per step of the drop; with fewer the drag at 0.5-1.25 D_b falls with depth, "
-        "an unconverged solver (docs/validation.md section 1c)", int))
+        "an unconverged solver (docs/validation.md section 1c); a deeper bed needs more (twice the fill "
+        "depth: 120, section 3)", int))
     settle_iterations: int = _spec_field(15, _positive(
         "", "solver iterations per step while the bed settles (a slow, quasi-static phase)", int))
     collision_slop: float = _spec_field(0.01, _fraction(
