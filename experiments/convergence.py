@@ -22,7 +22,8 @@ Writes ``convergence.csv``, ``convergence.png`` and ``convergence.md`` (the
 verdict: which settings change the results by less than 5 %) in --out.
 Finished drops are kept, so running it again only adds what is missing.
 Takes about 50 minutes on 2 cores with the default arguments at the
-60-iteration default (stop 15: 6 minutes for the 24 beds, 41 for 269 drops).
+60-iteration default (stop 15: 6 minutes for the 24 beds, 41 for 269 drops;
+the deep arm's 120 iterations add about 5).
 With 3 realizations per setting the d1 and k/m columns cannot resolve 5 %:
 the paired study on 32 realizations (experiments/drop_solver.py,
 docs/validation.md 1d) is the evidence for the solver settings.
