@@ -269,7 +269,7 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
             ok = all(abs(c) < TOLERANCE for c in changes if math.isfinite(c)) and all(map(math.isfinite, changes))
             finer = (value < default) == (v.finer == "smaller")
             lines.append(f"| {v.field} | {value:g} ({default:g}){' finer' if finer else ' coarser'}"
-                         f"{' with ' + r['also'] if r['also'] else ''} | "
+                         f"{_with_also(r)} | "
                          f"{r['n_ok']}/{r['n_drops']} | " + " | ".join(f"{c:+.1%}" for c in changes)
                          + f" | {'yes' if ok else 'NO'} |")
     rel = {q: ((ref.get(f"{q}_hi", np.nan) - ref.get(f"{q}_lo", np.nan)) / 2 / ref.get(q, np.nan)) for q in ("d1/D_b", "(k/m)/(g/D_b)")}
@@ -285,7 +285,7 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
         if "d1/D_b_ratio" not in r:
             continue
         verdicts = [ratio_verdict(r[f"{q}_ratio_lo"], r[f"{q}_ratio_hi"]) for q in FITTED]
-        lines.append(f"| {r['field']} | {r['value']:g}{' with ' + r['also'] if r['also'] else ''} | "
+        lines.append(f"| {r['field']} | {r['value']:g}{_with_also(r)} | "
                      f"{r['n_realizations']} / {ref['n_realizations']} | "
                      f"{'yes' if r['paired'] else 'no'} | "
                      + " | ".join(f"{r[f'{q}_ratio']:.2f} [{r[f'{q}_ratio_lo']:.2f}, {r[f'{q}_ratio_hi']:.2f}]"
@@ -295,13 +295,18 @@ def verdict_markdown(rows: list[dict], variations, base: Config) -> str:
               "| setting | value | " + " | ".join(k.removeprefix("cD_b@") for k in drift) + " | deep/shallow [95 %] |",
               "|---|---|" + "---|" * (len(drift) + 1)]
     for r in rows:
-        lines.append(f"| {r['field']} | {r['value']}{' with ' + r['also'] if r['also'] else ''} | "
+        lines.append(f"| {r['field']} | {r['value']}{_with_also(r)} | "
                      + " | ".join(f"{r.get(k, float('nan')):.3g}" for k in drift)
                      + f" | {r.get('depth_drift', math.nan):.2f} [{r.get('depth_drift_lo', math.nan):.2f}, "
                      f"{r.get('depth_drift_hi', math.nan):.2f}] |")
     lines += ["", "deep/shallow: mean c of the deeper half of the depths over that of the shallower half "
               "(1 if d1 is the same at every depth), 95 % interval from the per-depth errors."]
     return "\n".join(lines) + "\n"
+
+
+def _with_also(row: dict) -> str:
+    """The " with solver.iterations=120" of a row whose setting changes more than its own field, else ""."""
+    return f" with {row['also']}" if row["also"] else ""
 
 
 def ratio_verdict(lo: float, hi: float) -> str:
