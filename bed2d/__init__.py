@@ -15,18 +15,18 @@ __all__ = ["BedSpec", "Config", "ConfigError", "DropSpec", "ProjectileSpec", "So
 def __getattr__(name):
     # The simulator (pymunk) loads only when asked for, so `bed2d.analysis` works without it.
     if name == "build_bed":
-        from .bed import build_bed
+        from .sim.bed import build_bed
         return build_bed
     if name == "get_bed":
-        from .cache import get_bed
+        from .sim.cache import get_bed
         return get_bed
     if name == "drop":
-        from .drop import drop
+        from .sim.drop import drop
         return drop
     if name == "Run":
         from .record import Run
         return Run
     if name == "Trajectory":
-        from .trajectory import Trajectory
+        from .record.trajectory import Trajectory
         return Trajectory
     raise AttributeError(name)

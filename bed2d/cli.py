@@ -11,24 +11,32 @@ import sys
 import warnings
 from pathlib import Path
 
+from .analysis import AnalysisOptions
+from .execution.sweep import CHECK_SET, SweepSpec
+from .record.frames import DEFAULT_FRAME_INTERVAL, DEFAULT_PLAYBACK
 from .spec import G, Config, ConfigError, load_config
 
 EXIT_FAILED_RUN = 1
 EXIT_BAD_INPUT = 2
-CHECK_SEEDS = (1, 2, 3, 4, 5, 6)
-CHECK_HEIGHTS = 8
+DEFAULT_BOOTSTRAP = AnalysisOptions.n_bootstrap
 
 
 class UsageError(Exception):
     """Bad command-line input that argparse cannot see (paths, combinations)."""
 
 
-def _common(parser: argparse.ArgumentParser, seed: bool = True) -> None:
+def _configuration(parser: argparse.ArgumentParser, seed: bool = True) -> None:
+    """The options that make the configuration: every command that takes one has these."""
     parser.add_argument("--config", metavar="FILE.toml", help="configuration file (see `bed2d config`)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                         help="override one configuration field, e.g. --set projectile.diameter=0.02 (repeatable)")
     if seed:
         parser.add_argument("--seed", type=int, help="bed realization (sets bed.seed)")
+
+
+def _common(parser: argparse.ArgumentParser, seed: bool = True) -> None:
+    """The configuration, and the options of every command that settles beds and drops."""
+    _configuration(parser, seed)
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--cache-dir", type=Path, help="bed cache folder (default: $BED2D_CACHE_DIR or ~/.cache/bed2d)")
     parser.add_argument("--no-cache", action="store_true", help="always settle a new bed; do not store it")
@@ -40,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("config", help="print the complete configuration as TOML (copy it and edit)")
-    _common(p)
+    _configuration(p)
     p.set_defaults(func=cmd_config)
 
     p = sub.add_parser("bed", help="prepare (or load from the cache) a settled bed and print its statistics")
@@ -73,11 +81,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-gif", action="store_true", help="skip the animated GIF of a mid-range impact")
     p.set_defaults(func=cmd_reproduce)
 
-    # 6 realizations x 8 speeds: the smallest set that resolves trend (e) at about 2.5 standard
-    # errors on the default bed (docs/validation.md, section 1); the quick set is --seeds 1 2 --heights 10
     p = _series_parser(sub, "check", "run the physics trend checks on a configuration; exit 1 if one fails",
                        "out/check", "where the drops and check.json go; reruns reuse its drops",
-                       seeds=CHECK_SEEDS, heights=CHECK_HEIGHTS)
+                       defaults=CHECK_SET)
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
@@ -94,12 +100,14 @@ def _gif_options(p) -> None:
     p.add_argument("--color", choices=("size", "speed"), default="size", help="colour grains by size or speed")
     p.add_argument("--no-force-chains", action="store_true", help="do not draw contact forces")
     p.add_argument("--whole-bed", action="store_true", help="show the whole bed, not the region of the impact")
-    p.add_argument("--frame-interval", type=float, default=0.002, help="simulated time between frames [s]")
-    p.add_argument("--playback", type=float, default=4.0, help="seconds the penetration takes to play")
+    p.add_argument("--frame-interval", type=float, default=DEFAULT_FRAME_INTERVAL,
+                   help=f"simulated time between frames [s] (default: {DEFAULT_FRAME_INTERVAL})")
+    p.add_argument("--playback", type=float, default=DEFAULT_PLAYBACK,
+                   help=f"seconds the penetration takes to play (default: {DEFAULT_PLAYBACK})")
 
 
 def _gif_args(args, cfg):
-    from .animation import AnimationOptions
+    from .output.animation import AnimationOptions
     if not (cfg.solver.dt <= args.frame_interval <= 0.05):
         raise UsageError(f"--frame-interval {args.frame_interval}: must be between solver.dt and 0.05 s")
     if not (0.5 <= args.playback <= 60):
@@ -127,7 +135,7 @@ def cmd_animate(args) -> int:
     cfg = config_from_args(args)
     path = check_gif_path(args.out)
     options = _gif_args(args, cfg)
-    from .animation import animate_drop
+    from .execution.pipelines import animate_drop
     bed, _ = _bed(args, cfg)
     run, info = animate_drop(bed, cfg, path, args.frame_interval, options, progress=_progress(args))
     print(format_run(run))
@@ -138,13 +146,13 @@ def cmd_animate(args) -> int:
 def _analysis_options(p) -> None:
     p.add_argument("--acceleration", choices=("kinematic", "contact"), default="kinematic",
                    help="acceleration from dv/dt (kinematic) or from the summed contact impulses (contact)")
-    p.add_argument("--bootstrap", type=int, default=300, help="bootstrap resamples for the intervals")
+    p.add_argument("--bootstrap", type=int, default=DEFAULT_BOOTSTRAP,
+                   help=f"bootstrap resamples for the intervals (default: {DEFAULT_BOOTSTRAP})")
     p.add_argument("--depths", type=float, nargs="+", metavar="Z/D_b",
                    help="fixed depths of the fits in projectile diameters (default: 0.5 0.75 1 1.25)")
 
 
-def _options(args):
-    from .analysis import AnalysisOptions
+def _options(args) -> AnalysisOptions:
     if args.bootstrap < 10:
         raise UsageError(f"--bootstrap {args.bootstrap}: must be at least 10")
     depths = {}
@@ -161,51 +169,50 @@ def _print_paths(paths: dict) -> None:
 
 
 def cmd_analyze(args) -> int:
-    from .report import analyze_runs, load_runs
+    from .analysis import AnalysisError
+    from .execution.pipelines import analyze_runs
+    from .record import load_runs
     if not args.dir.is_dir():
         raise UsageError(f"DIR {args.dir}: not a folder")
     out = check_out_dir(args.out or args.dir)
+    options = _options(args)
     try:
         runs = load_runs(args.dir)
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from None
     try:
-        res, paths = analyze_runs(runs, out, _options(args))
-    except ValueError as exc:
-        raise UsageError(f"analysis: {exc}") from None
+        res, paths = analyze_runs(runs, out, options)
+    except AnalysisError as exc:
+        raise UsageError(f"DIR {args.dir}: {exc} ({sum(r.ok for r in runs)} of {len(runs)} runs at rest)") from None
     print(headline(res))
     _print_paths(paths)
     return 0
 
 
 def headline(res) -> str:
-    j = res.to_json()
-    dr, fr = j["drag"], j["friction"]
-    return (f"d1 = {dr['d1'] * 1e2:.3g} cm (68 %: {dr['d1_ci68'][0] * 1e2:.3g}-{dr['d1_ci68'][1] * 1e2:.3g} cm), "
-            f"d1/D_b = {dr['d1/D_b']:.3g}; k/m = {fr['k_over_m']:.4g} s^-2 "
-            f"(68 %: {fr['k_over_m_ci68'][0]:.4g}-{fr['k_over_m_ci68'][1]:.4g}), "
-            f"(k/m)/(g/D_b) = {fr['(k/m)/(g/D_b)']:.3g}; from {j['n_drops']} drops")
+    """d1 and k/m of an analysis, with their 68 % intervals, in one line."""
+    D, (d_lo, d_hi), (k_lo, k_hi) = res.diameter, res.d1_ci68, res.k_over_m_ci68
+    return (f"d1 = {res.drag_length * 1e2:.3g} cm (68 %: {d_lo * 1e2:.3g}-{d_hi * 1e2:.3g} cm), "
+            f"d1/D_b = {res.drag_length / D:.3g}; k/m = {res.k_over_m:.4g} s^-2 "
+            f"(68 %: {k_lo:.4g}-{k_hi:.4g}), (k/m)/(g/D_b) = {res.k_over_m * D / G:.3g}; "
+            f"from {len(res.drops)} drops")
 
 
-def _series_parser(sub, name: str, help: str, out_default: str, out_help: str,
-                   seeds: tuple[int, ...] = (1, 2), heights: int = 10):
+def _series_parser(sub, name: str, help: str, out_default: str, out_help: str, defaults: SweepSpec = SweepSpec()):
     """A command that drops at impact speeds 0..max_speed on a few beds, then analyses them."""
     p = sub.add_parser(name, help=help)
     _common(p, seed=False)
     p.add_argument("--out", type=Path, default=Path(out_default), metavar="DIR",
                    help=f"{out_help} (default: {out_default})")
-    _impact_series(p, seeds, heights)
+    p.add_argument("--seeds", type=int, nargs="+", default=list(defaults.seeds),
+                   help=f"bed realizations (default: {' '.join(map(str, defaults.seeds))})")
+    p.add_argument("--heights", type=int, default=defaults.speeds,
+                   help=f"number of drop heights (default: {defaults.speeds})")
+    p.add_argument("--max-speed", type=float, default=defaults.max_speed,
+                   help=f"largest impact speed in units of sqrt(g D_b) (default: {defaults.max_speed:g})")
     _execution(p)
     _analysis_options(p)
     return p
-
-
-def _impact_series(p, seeds: tuple[int, ...], heights: int) -> None:
-    p.add_argument("--seeds", type=int, nargs="+", default=list(seeds),
-                   help=f"bed realizations (default: {' '.join(map(str, seeds))})")
-    p.add_argument("--heights", type=int, default=heights, help=f"number of drop heights (default: {heights})")
-    p.add_argument("--max-speed", type=float, default=7.0,
-                   help="largest impact speed in units of sqrt(g D_b) (default: 7)")
 
 
 def _execution(p) -> None:
@@ -214,8 +221,7 @@ def _execution(p) -> None:
                    help="run on a Dask cluster, e.g. tcp://host:8786 (needs bed2d[dask]; see README)")
 
 
-def _series_spec(args):
-    from .sweep import SweepSpec
+def _series_spec(args) -> SweepSpec:
     if args.heights < 3:
         raise UsageError(f"--heights {args.heights}: must be at least 3")
     if any(s < 0 for s in args.seeds):
@@ -241,25 +247,35 @@ def _sweep_report(sweep, seconds: float) -> str:
 
 def cmd_reproduce(args) -> int:
     import time
-    from .report import reproduce
+    from .analysis import AnalysisError
+    from .execution.pipelines import reproduce
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
     spec = _series_spec(args)
+    options = _options(args)
     _check_execution(args, spec.configs(cfg))
     start = time.perf_counter()
-    sweep, res, paths = _run(reproduce, cfg, out, seeds=spec.seeds, n_heights=spec.speeds,
-                             max_speed_over_vc=spec.max_speed, workers=args.workers, scheduler=args.scheduler,
-                             cache_dir=args.cache_dir, progress=_progress(args), options=_options(args),
-                             gif=not args.no_gif, use_cache=not args.no_cache)
+    try:
+        sweep, res, paths = _run(reproduce, cfg, out, spec, options=options, gif=not args.no_gif,
+                                 progress=_progress(args), **_run_options(args))
+    except AnalysisError as exc:
+        print(f"bed2d: error: the drops in {out} cannot carry the analysis: {exc}", file=sys.stderr)
+        return EXIT_FAILED_RUN
     print(_sweep_report(sweep, time.perf_counter() - start))
     print(headline(res))
     _print_paths(paths)
     return EXIT_FAILED_RUN if sweep.failed else 0
 
 
+def _run_options(args) -> dict:
+    """Where the drops run and where their beds come from, as the pipelines take them."""
+    return {"workers": args.workers, "scheduler": args.scheduler, "cache_dir": args.cache_dir,
+            "use_cache": not args.no_cache}
+
+
 def _run(fn, *args, **kwargs):
     """A sweep's own errors (no scheduler, a dead worker) as one line, not a traceback."""
-    from .executors import BackendError
+    from .execution.executors import BackendError
     try:
         return fn(*args, **kwargs)
     except BackendError as exc:
@@ -268,46 +284,34 @@ def _run(fn, *args, **kwargs):
 
 def cmd_sweep(args) -> int:
     import time
-    from .report import sweep_groups
-    from .sweep import load_sweep, run_sweep
+    from .execution.pipelines import sweep_groups
+    from .execution.sweep import load_sweep, run_sweep
     if args.config is None:
         raise UsageError("--config FILE.toml: required; its [sweep] table says what to vary (see README)")
     cfg, spec = load_sweep(args.config, args.overrides)
     out = check_out_dir(args.out)
-    configs = spec.configs(cfg)
-    _check_execution(args, configs)
+    options = _options(args)
+    _check_execution(args, spec.configs(cfg))
     start = time.perf_counter()
-    sweep = _run(run_sweep, cfg, spec, out, workers=args.workers, scheduler=args.scheduler,
-                 cache_dir=args.cache_dir, progress=_progress(args), use_cache=not args.no_cache)
+    sweep = _run(run_sweep, cfg, spec, out, progress=_progress(args), **_run_options(args))
     print(_sweep_report(sweep, time.perf_counter() - start))
     print(f"  runs.csv       {out / 'runs.csv'}")
     if not args.no_groups:
-        print(f"  groups.csv     {sweep_groups(spec, sweep, out, _options(args))}")
+        print(f"  groups.csv     {sweep_groups(spec, sweep, out, options)}")
     for key, reason in sweep.failed:
         print(f"  failed {key}: {reason}")
     return EXIT_FAILED_RUN if sweep.failed else 0
 
 
 def cmd_check(args) -> int:
-    import json
-    from .analysis import analyze
-    from .record import atomic_write, nan_to_none
-    from .sweep import run_sweep
-    from .trends import check_trends, format_table
+    from .analysis.trends import format_table
+    from .execution.pipelines import check
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
     spec = _series_spec(args)
+    options = _options(args)
     _check_execution(args, spec.configs(cfg))
-    sweep = _run(run_sweep, cfg, spec, out, workers=args.workers, scheduler=args.scheduler,
-                 cache_dir=args.cache_dir, progress=_progress(args), use_cache=not args.no_cache)
-    try:
-        res = analyze([r for r in sweep.runs if r.ok], _options(args))
-    except ValueError as exc:
-        print(f"FAIL: the force-law analysis is impossible on these drops: {exc}")
-        return EXIT_FAILED_RUN
-    trends = check_trends(res.to_json(), n_runs=sweep.computed + sweep.reused, failed=len(sweep.failed))
-    with atomic_write(out / "check.json") as fh:
-        json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
+    _, trends = _run(check, cfg, out, spec, options, progress=_progress(args), **_run_options(args))
     print(format_table(trends))
     return 0 if all(t.passed for t in trends) else EXIT_FAILED_RUN
 
@@ -341,7 +345,7 @@ MAX_MEMORY_ESTIMATE = 4 * 2**30
 
 def check_bed_size(cfg: Config, force: bool) -> None:
     """Refuse, unless forced, a bed whose settling or memory would clearly exceed the limits."""
-    from .world import expected_grains
+    from .sim.geometry import expected_grains
     n = expected_grains(cfg.bed)
     settle_s = n * SECONDS_PER_GRAIN_STEP * cfg.solver.settle_iterations / 15 * (0.3 / cfg.solver.dt)
     memory = n * BYTES_PER_GRAIN
@@ -355,7 +359,7 @@ def check_bed_size(cfg: Config, force: bool) -> None:
 
 
 def _bed(args, cfg: Config):
-    from .cache import get_bed
+    from .sim.cache import get_bed
     check_bed_size(cfg, args.force)
     return get_bed(cfg.bed, cfg.solver, cache_dir=args.cache_dir, use_cache=not args.no_cache,
                    progress=_progress(args))
@@ -407,12 +411,12 @@ def cmd_drop(args) -> int:
     out = check_out_dir(args.out)
     bed, _ = _bed(args, cfg)
     if args.gif:
-        from .animation import animate_drop
+        from .execution.pipelines import animate_drop
         options = _gif_args(args, cfg)
         run, info = animate_drop(bed, cfg, check_gif_path(args.gif), args.frame_interval, options,
                                  progress=_progress(args))
     else:
-        from .drop import drop
+        from .sim.drop import drop
         run = drop(bed, cfg, progress=_progress(args))
     run.save(out)
     print(format_run(run))

@@ -29,13 +29,13 @@ from dataclasses import replace
 import numpy as np
 import pymunk
 
-from bed2d.animation import render_gif
-from bed2d.bed import Bed, with_stats
-from bed2d.cache import get_bed
-from bed2d.drop import drop, impact_setup, sum_projectile_impulses
+from bed2d.output.animation import render_gif
+from bed2d.sim.bed import Bed, with_stats
+from bed2d.sim.cache import get_bed
+from bed2d.sim.drop import drop, impact_setup, sum_projectile_impulses
 from bed2d.spec import Config
-from bed2d.world import add_grains, add_projectile, make_space
-from bed2d.writers import record_frames
+from bed2d.sim.world import add_grains, add_projectile, make_space
+from bed2d.sim.drop import record_frames
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -214,7 +214,7 @@ def machine_ceiling(n: int = 20_000_000) -> float:
 
 def sweep_throughput(cfg, heights=(0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4)) -> dict:
     """Drops per minute for the same 8 drops (cached bed) with 1 and 2 local workers and through Dask."""
-    from bed2d.sweep import SweepSpec, run_sweep
+    from bed2d.execution.sweep import SweepSpec, run_sweep
     spec = SweepSpec(seeds=(cfg.bed.seed,), heights=tuple(heights))
     out = {}
 
@@ -247,8 +247,8 @@ def paired_drops(cfg, seeds=(1, 2), speeds=10, bed_from=None):
     drop-phase setting such as the broadphase is compared on the very same beds).
     """
     from bed2d.analysis import analyze
-    from bed2d.cache import share_beds
-    from bed2d.sweep import SweepSpec, run_sweep
+    from bed2d.sim.cache import share_beds
+    from bed2d.execution.sweep import SweepSpec, run_sweep
     spec = SweepSpec(seeds=tuple(seeds), speeds=speeds)
     with tempfile.TemporaryDirectory() as d:
         cache = None

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from bed2d.analysis import AnalysisOptions
 from bed2d.progress import Progress
-from bed2d.report import reproduce
+from bed2d.output.report import reproduce
 from bed2d.spec import load_config
 
 

@@ -27,7 +27,7 @@ def tiny():
 
 @pytest.fixture(scope="session")
 def tiny_bed(tiny, cache_dir):
-    from bed2d.cache import get_bed
+    from bed2d.sim.cache import get_bed
     bed, _ = get_bed(tiny.bed, tiny.solver, cache_dir=cache_dir)
     return bed
 
@@ -35,5 +35,5 @@ def tiny_bed(tiny, cache_dir):
 @pytest.fixture(scope="session")
 def tiny_runs(tiny, tiny_bed):
     """Drops from 0, 0.05 and 0.3 m on the tiny bed."""
-    from bed2d.drop import drop
+    from bed2d.sim.drop import drop
     return {h: drop(tiny_bed, tiny.replace(drop={"height": h})) for h in (0.0, 0.05, 0.3)}

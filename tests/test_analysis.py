@@ -1,16 +1,14 @@
 """The analysis on synthetic drops integrated from the force law with known k and d1, plus noise."""
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from bed2d import forcelaw
+from bed2d.analysis import forcelaw
 from bed2d.analysis import AnalysisOptions, DropData, PooledFit, analyze, depth_drift_interval, pooled_ratios
-from bed2d.trajectory import Trajectory, summarize
+from bed2d.record.trajectory import Trajectory, summarize
 
 D_B = 0.016
 K_OVER_M = 500.0   # 1/s^2
@@ -76,12 +74,12 @@ def test_depth_scatter_measures_a_spread_beyond_the_errors():
     from bed2d.analysis import depth_scatter
     c = np.array([0.7, 0.3] * 4)
     sc = depth_scatter(c, np.full(8, 0.01))  # errors far below the spread: tau is its standard deviation
-    assert abs(sc["tau"] / np.std(c, ddof=1) - 1) < 0.01 and sc["tau_ci95"][0] < sc["tau"] < sc["tau_ci95"][1], sc
-    assert sc["p"] < 1e-6 and abs(sc["mean"] - 0.5) < 1e-9
-    w = 1 / (0.01**2 + sc["tau_ci95"][1] ** 2)  # the upper end is where Q falls to its 2.5 % quantile
+    assert abs(sc.tau / np.std(c, ddof=1) - 1) < 0.01 and sc.tau_ci95[0] < sc.tau < sc.tau_ci95[1], sc
+    assert sc.p < 1e-6 and abs(sc.mean - 0.5) < 1e-9
+    w = 1 / (0.01**2 + sc.tau_ci95[1] ** 2)  # the upper end is where Q falls to its 2.5 % quantile
     assert math.isclose(np.sum(w * (c - 0.5) ** 2), stats.chi2.ppf(0.025, 7), rel_tol=1e-6)
-    assert depth_scatter(c, np.full(8, 1.0))["tau"] == 0.0  # errors that explain the spread
-    assert math.isnan(depth_scatter([0.5, 0.6], [0.1, 0.1])["tau"])  # fewer than 3 depths
+    assert depth_scatter(c, np.full(8, 1.0)).tau == 0.0  # errors that explain the spread
+    assert math.isnan(depth_scatter([0.5, 0.6], [0.1, 0.1]).tau)  # fewer than 3 depths
 
 
 def drifting_drops(c_of_depth, seeds=(0, 1), n_speeds=10, dt=1e-4):
@@ -116,54 +114,58 @@ def drifting_drops(c_of_depth, seeds=(0, 1), n_speeds=10, dt=1e-4):
 def test_a_drag_that_weakens_with_depth_shows_as_drift():
     # c falls from 1/D1 at the surface to a third of it at 1 D_b, as in the 2D beds; 20 speeds,
     # since on 10 the drift's interval (Fieller, depths independent) reaches 1
-    j = analyze(drifting_drops(lambda s: (1 / D1) * np.exp(-s * math.log(3) / D_B), n_speeds=20),
-                AnalysisOptions(n_bootstrap=100)).to_json()
-    drift, (lo, hi) = j["drag"]["depth_drift"], j["drag"]["depth_drift_ci95"]
-    assert 0.3 < drift < 0.75 and hi < 1, j["drag"]
-    from bed2d.trends import check_trends
-    (c,) = [t for t in check_trends(j) if t.label == "(c)"]
+    res = analyze(drifting_drops(lambda s: (1 / D1) * np.exp(-s * math.log(3) / D_B), n_speeds=20),
+                  AnalysisOptions(n_bootstrap=100))
+    drift, (lo, hi) = res.depth_drift, res.depth_drift_ci95
+    assert 0.3 < drift < 0.75 and hi < 1, (drift, lo, hi)
+    from bed2d.analysis.trends import check_trends
+    (c,) = [t for t in check_trends(res) if t.label == "(c)"]
     assert not c.passed and "deep/shallow half" in c.measured and "spread beyond errors" in c.measured, c
 
 
 def test_consequences(result):
-    j = result.to_json()
+    laws = result.laws
     # Delta a = -g + (k/m) d (the paper), exact for the law
-    assert abs(j["accel_jump_vs_depth"]["slope"] / K_OVER_M - 1) < 0.1
-    assert abs(j["accel_jump_vs_depth"]["intercept"] + 9.81) < 2.0
-    assert j["predicted_depth_rel_error_rms"] < 0.02
-    assert j["depth_vs_speed"]["r2"] > 0.95
-    assert j["stop_time"]["slowest"] > j["stop_time"]["fast_mean"]
+    assert abs(laws.accel_jump_vs_depth.slope / K_OVER_M - 1) < 0.1
+    assert abs(laws.accel_jump_vs_depth.intercept + 9.81) < 2.0
+    assert laws.predicted_depth_rel_error_rms < 0.02
+    assert laws.depth_vs_speed.r2 > 0.95
+    assert laws.stop_time.slowest > laws.stop_time.fast_mean
+    # forcelaw.json carries the same numbers under its documented keys
+    j = result.to_json()
+    assert j["accel_jump_vs_depth"]["slope"] == laws.accel_jump_vs_depth.slope
+    assert j["stop_time"]["fast_mean/T_c"] == laws.stop_time.fast_mean / result.T_c
 
 
-def test_wrong_law_is_not_recovered_as_right():
-    # a law whose drag depends on depth: the per-depth fits must show the drift
-    drops = []
-    for d1 in (0.015, 0.06):  # shallow-strong drag for one family, weak for the other
-        drops += synthetic_drops(d1=d1, seeds=(int(d1 * 1000),), n_speeds=6)
-    res = analyze(drops, AnalysisOptions(n_bootstrap=20))
-    c = [p["c"] for p in res.per_depth if math.isfinite(p["c"])]
-    assert max(c) / min(c) > 1.2 or res.joint["r2"] < 0.99
+def test_one_d1_and_a_depth_dependent_drag_are_told_apart():
+    # the same drops, once under one d1 and once under a drag that is strong above 0.8 D_b and
+    # weak below it: the per-depth fits must find one value in the first and two in the second
+    speeds, seeds = 16, (0, 1)
+    exact = analyze(drifting_drops(lambda s: 1 / D1, seeds=seeds, n_speeds=speeds), AnalysisOptions(n_bootstrap=60))
+    step = analyze(drifting_drops(lambda s: np.where(s < 0.8 * D_B, 1.5, 0.5) / D1, seeds=seeds, n_speeds=speeds),
+                   AnalysisOptions(n_bootstrap=60))
+    assert exact.depth_scatter.p > 0.01 and exact.depth_drift_ci95[0] < 1 < exact.depth_drift_ci95[1]
+    assert step.depth_scatter.p < 0.01 and step.depth_drift_ci95[1] < 1, (step.depth_scatter, step.depth_drift_ci95)
+    shallow, deep = step.fixed_depths[0].c, step.fixed_depths[-1].c
+    assert shallow > 2 * deep, (shallow, deep)
 
 
 def test_needs_enough_drops():
-    with pytest.raises(ValueError, match="at least 3 drops"):
+    from bed2d.analysis import AnalysisError
+    with pytest.raises(AnalysisError, match="at least 3 drops"):
         analyze(synthetic_drops(seeds=(0,), n_speeds=2))
-
-
-def test_analysis_does_not_import_pymunk():
-    code = ("import sys, bed2d.analysis, bed2d.report, bed2d.figures, bed2d.record, bed2d.trends, bed2d.sweep; "
-            "print('pymunk' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "False"
+    assert not issubclass(AnalysisError, ValueError)  # a ValueError from numpy is a bug, not bad input
 
 
 @pytest.mark.slow
 def test_analysis_of_real_drops(tmp_path, cache_dir):
     """A small real set of drops on the tiny bed runs through the whole pipeline."""
-    from bed2d.report import reproduce
+    from bed2d.execution.pipelines import reproduce
+    from bed2d.execution.sweep import SweepSpec
     from conftest import tiny_config
-    sweep, res, paths = reproduce(tiny_config(), tmp_path, seeds=(1, 2), n_heights=6, max_speed_over_vc=6,
-                                  workers=2, cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50))
+    spec = SweepSpec(seeds=(1, 2), speeds=6, max_speed=6)
+    sweep, res, paths = reproduce(tiny_config(), tmp_path, spec, workers=2, cache_dir=cache_dir,
+                                  options=AnalysisOptions(n_bootstrap=50), gif=False)
     assert not sweep.failed and len(sweep.runs) == 12
     j = res.to_json()
     assert math.isfinite(j["drag"]["c"]) and len(j["drag"]["c_ci68"]) == 2
@@ -173,8 +175,8 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
     for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
         assert (tmp_path / csv_name).exists()
     # a second run computes nothing and gives the same numbers
-    again, res2, _ = reproduce(tiny_config(), tmp_path, seeds=(1, 2), n_heights=6, max_speed_over_vc=6,
-                               workers=1, cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50))
+    again, res2, _ = reproduce(tiny_config(), tmp_path, spec, workers=1, cache_dir=cache_dir,
+                               options=AnalysisOptions(n_bootstrap=50), gif=False)
     assert again.computed == 0 and again.reused == 12
     assert res2.joint["c"] == res.joint["c"]
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bed2d.animation import AnimationOptions, render_gif
-from bed2d.writers import record_frames
+from bed2d.output.animation import AnimationOptions, render_gif
+from bed2d.sim.drop import record_frames
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import warnings
 import numpy as np
 import pytest
 
-from bed2d.cache import cache_path, get_bed, share_beds
+from bed2d.sim.cache import cache_path, get_bed, share_beds
 from conftest import tiny_config
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pymunk
 import pytest
 
-from bed2d.drop import drop
+from bed2d.sim.drop import drop
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from bed2d.drop import drop
+from bed2d.sim.drop import drop
 from bed2d.record import Run
 from bed2d.spec import G
-from bed2d.trajectory import COLUMNS
+from bed2d.record.trajectory import COLUMNS
 
 
 def test_derived_values(tiny_runs, tiny):
@@ -74,8 +74,8 @@ def test_same_seed_same_trajectory(tiny_bed, tiny, tiny_runs):
 
 DETERMINISM_SCRIPT = """
 import hashlib, sys
-from bed2d.cache import get_bed
-from bed2d.drop import drop
+from bed2d.sim.cache import get_bed
+from bed2d.sim.drop import drop
 sys.path.insert(0, sys.argv[2])
 from conftest import tiny_config
 cfg = tiny_config(drop={"height": 0.05, "max_time": 0.05})
@@ -95,7 +95,7 @@ def test_identical_across_processes(tmp_path, cache_dir):
 
 def test_failure_is_reported_with_partial_data(tiny_bed, tiny):
     # far too few iterations and a huge step: the projectile ploughs through the bed
-    from bed2d.bed import Bed
+    from bed2d.sim.bed import Bed
     from dataclasses import replace
     bad = tiny.replace(solver={"dt": 2e-3, "iterations": 1}, drop={"height": 2.0})
     bed = replace(tiny_bed, solver=bad.solver)
@@ -105,7 +105,7 @@ def test_failure_is_reported_with_partial_data(tiny_bed, tiny):
 
 
 def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
-    import bed2d.drop as drop_module
+    import bed2d.sim.drop as drop_module
     real = drop_module.make_space
 
     def without_floor(bed, solver):
@@ -121,7 +121,7 @@ def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
 
 
 def test_deep_overlap_is_reported(tiny_bed, tiny, monkeypatch):
-    import bed2d.drop as drop_module
+    import bed2d.sim.drop as drop_module
     monkeypatch.setattr(drop_module, "MAX_OVERLAP_FRACTION", 1e-6)
     run = drop_module.drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
     assert "overlap" in run.status and "at step" in run.status
@@ -153,8 +153,8 @@ def test_projectile_detectors(tiny_bed, tiny, position, reason):
 
 def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
     import pymunk
-    from bed2d.drop import FarGrainFreezer
-    from bed2d.world import BodyReader, add_grains, add_projectile, make_space
+    from bed2d.sim.drop import FarGrainFreezer
+    from bed2d.sim.world import BodyReader, add_grains, add_projectile, make_space
     space = make_space(tiny.bed, tiny.solver)
     grains = add_grains(space, tiny.bed, tiny_bed.radius, tiny_bed.position)
     body = add_projectile(space, tiny.bed, tiny.projectile, (0.005, 0.05), (0.0, 0.0))

@@ -74,7 +74,7 @@ def test_frictionless_grains_need_frictionless_partners():
 
 def test_bidisperse_mean_diameter():
     import numpy as np
-    from bed2d.bed import grain_diameters
+    from bed2d.sim.bed import grain_diameters
     spec = Config().replace(bed={"size_distribution": "bidisperse", "size_ratio": 1.4}).bed
     d = grain_diameters(spec, 20000, np.random.default_rng(0))
     assert len(np.unique(d)) == 2

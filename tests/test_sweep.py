@@ -1,5 +1,6 @@
 """Sweeps: the [sweep] table, the same answer in process / pool / Dask, failures as data, resume after SIGKILL."""
 
+import csv
 import os
 import signal
 import subprocess
@@ -11,10 +12,15 @@ import pytest
 
 from bed2d.cli import main
 from bed2d.record import RUN_FILE, Run, atomic_write
+from bed2d.execution.sweep import FAILED_DIR, RUNS_DIR, SweepSpec, load_sweep, run_drops, run_key, run_sweep
 from bed2d.spec import ConfigError
-from bed2d.sweep import FAILED_DIR, RUNS_DIR, SweepSpec, load_sweep, read_table, run_drops, run_key, run_sweep
-
 from conftest import tiny_config
+
+
+def read_table(path):
+    """runs.csv as a list of rows (strings)."""
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
 
 SPEC = SweepSpec(seeds=(1,), speeds=3, max_speed=5.0, axes={"bed.friction": (0.3, 0.5)})
 
@@ -72,8 +78,8 @@ def test_cli_sweep_bad_input(tmp_path, capsys):
 
 
 def test_unreachable_scheduler_is_one_line(tmp_path, capsys, monkeypatch):
-    import bed2d.executors
-    monkeypatch.setattr(bed2d.executors, "CONNECT_TIMEOUT", "1s")
+    import bed2d.execution.executors
+    monkeypatch.setattr(bed2d.execution.executors, "CONNECT_TIMEOUT", "1s")
     path = sweep_toml(tmp_path / "s.toml", "seeds = [1]\nheights = [0.0]\n")
     assert main(["sweep", "--config", str(path), "--out", str(tmp_path / "o"), "--quiet",
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
@@ -136,14 +142,14 @@ def _die_once(marker):
 
 
 def test_dask_retries_a_task_whose_worker_died(dask_cluster, tmp_path):
-    from bed2d.executors import open_backend
+    from bed2d.execution.executors import open_backend
     with open_backend(scheduler=dask_cluster.scheduler_address) as backend:
         assert backend.executor.submit(_die_once, str(tmp_path / "marker")).result(timeout=60) > 0
     assert (tmp_path / "marker").read_text() == "died"
 
 
 def test_a_drop_that_raises_is_recorded_and_retried(tmp_path, cache_dir, monkeypatch):
-    import bed2d.drop as drop_module
+    import bed2d.sim.drop as drop_module
     real = drop_module.drop
 
     def flaky(bed, cfg, *a, **k):
@@ -207,7 +213,7 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
 
 def test_a_sweep_over_the_iteration_count_shares_one_bed(tmp_path, cache_dir):
     # the drop phase's iterations are not part of the bed: every drop runs on the one bed
-    from bed2d.sweep import SweepSpec
+    from bed2d.execution.sweep import SweepSpec
     spec = SweepSpec(seeds=(1,), speeds=1, axes={"solver.iterations": [10, 20]})
     res = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
     assert res.computed == 2 and not res.failed, res.failed

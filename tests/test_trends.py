@@ -13,7 +13,7 @@ import pytest
 
 from bed2d.analysis import AnalysisOptions, analyze
 from bed2d.cli import main
-from bed2d.trends import check_trends, format_table
+from bed2d.analysis.trends import check_trends, format_table
 
 from test_analysis import synthetic_drops
 
@@ -64,30 +64,33 @@ def test_check_exit_status_matches_the_table(default_check):
 
 def test_every_trend_passes_on_the_exact_law():
     res = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=100))
-    trends = check_trends(res.to_json())
+    trends = check_trends(res)
     assert [t.label for t in trends] == LABELS
     failed = [str(t) for t in trends if not t.passed]
     assert not failed, failed
 
 
 def test_per_depth_agreement_uses_the_error_over_realizations_where_wider():
-    j = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=50)).to_json()
-    c, p = j["drag"]["c"], j["fixed_depths"][1]
+    from dataclasses import replace
+    from bed2d.analysis.trends import same_drag_at_each_depth
+    res = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=50))
+    assert same_drag_at_each_depth(res).passed
+    c = res.c
     off = 0.4 * c  # beyond the 25 % tolerance
-    p.update(c_alone=c + off, c_alone_std=off / 4)
-    j["drag"].update(c_std=0.0, c_se_realizations=float("nan"))
-    p["c_alone_std_realizations"] = float("nan")  # fewer than 3 realizations: drop errors only
-    assert not {t.label: t for t in check_trends(j)}["(c)"].passed
-    p["c_alone_std_realizations"] = off  # beds differ: 2.5 sigma = c covers the offset
-    assert {t.label: t for t in check_trends(j)}["(c)"].passed
+    depths = list(res.fixed_depths)
+    # fewer than 3 realizations: the drop errors alone, and 2.5 of them do not cover the offset
+    depths[1] = replace(depths[1], c=c + off, c_std=off / 4, c_std_realizations=float("nan"))
+    assert not same_drag_at_each_depth(res, depths).passed
+    depths[1] = replace(depths[1], c_std_realizations=off)  # beds differ: 2.5 sigma covers the offset
+    assert same_drag_at_each_depth(res, depths).passed
 
 
 def test_per_depth_errors_keep_five_percent_false_alarms_over_all_depths():
-    from bed2d.trends import per_depth_sigmas
+    from bed2d.analysis.trends import per_depth_sigmas
     assert per_depth_sigmas(1) == pytest.approx(1.960, abs=1e-3)
     assert per_depth_sigmas(4) == pytest.approx(2.498, abs=1e-3)  # Bonferroni: 0.05 / 4 per depth
-    j = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=50)).to_json()
-    assert "2.50 sigma: 5% false alarms over 4 depths" in {t.label: t for t in check_trends(j)}["(c)"].rule
+    res = analyze(synthetic_drops(noise=5.0), AnalysisOptions(n_bootstrap=50))
+    assert "2.50 sigma: 5% false alarms over 4 depths" in {t.label: t for t in check_trends(res)}["(c)"].rule
 
 
 def test_depth_falling_with_height_fails_with_its_numbers():
@@ -95,7 +98,7 @@ def test_depth_falling_with_height_fails_with_its_numbers():
     drops = synthetic_drops(noise=5.0)
     heights = sorted({d.height for d in drops})
     flipped = [replace(d, height=heights[::-1][heights.index(d.height)]) for d in drops]
-    trends = {t.label: t for t in check_trends(analyze(flipped, AnalysisOptions(n_bootstrap=50)).to_json())}
+    trends = {t.label: t for t in check_trends(analyze(flipped, AnalysisOptions(n_bootstrap=50)))}
     assert not trends["(a)"].passed and "mean d/D_b by height" in trends["(a)"].measured
     assert "FAIL" in format_table(list(trends.values()))
 
@@ -117,7 +120,7 @@ def load_experiment(name: str):
     import importlib.util
     import sys
     from pathlib import Path
-    path = Path(__file__).parents[1] / "experiments" / f"{name}.py"
+    path = Path(__file__).parents[1] / "experiments" / "studies" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[name] = module  # dataclasses look their module up there
@@ -184,7 +187,7 @@ def test_ensembles_resampled_interval_narrows_with_the_ensemble():
     assert width[2] > width[4] > width[8]
     assert 1.5 < width[2] / width[8] < 2.7, width  # about sqrt(4) = 2
     d1 = rows[0]
-    assert d1["pooled"] == pytest.approx(1 / (res.joint["c"] * res.diameter))
+    assert d1["pooled"] == pytest.approx(1 / (res.c * res.diameter))
     assert d1["needed_from_resampling"] == ens.realizations_needed(width[8], 8)
     assert "| d1/D_b |" in ens.to_markdown(rows, res, "synthetic", n_resamples=200)
 

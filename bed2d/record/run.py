@@ -1,7 +1,7 @@
 """A run on disk: ``trajectory.csv`` and ``run.json``, readable without bed2d (and without pymunk).
 
 >>> import tempfile, numpy as np
->>> from bed2d.trajectory import Trajectory
+>>> from bed2d.record import Run, Trajectory
 >>> t = np.linspace(0, 0.01, 11)
 >>> traj = Trajectory(t=t, z=-t, v=-np.ones(11), a=np.zeros(11), f_contact=np.zeros(11), x=np.zeros(11),
 ...                   mass=1.0, diameter=0.01, height=0.05, rest_speed=0.001, smoothing_time=0.004)
@@ -15,19 +15,17 @@ True
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
 import platform
-import tempfile
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-from .spec import G, Config
+from ..spec import G, Config
+from .io import atomic_write, nan_to_none, read_columns
 from .trajectory import COLUMNS, SUMMARY_UNITS, UNITS, DropSummary, Trajectory
 
 TRAJECTORY_FILE = "trajectory.csv"
@@ -117,49 +115,9 @@ class Run:
                    versions=meta.get("versions", {}))
 
 
-def read_columns(path: str | Path) -> dict[str, np.ndarray]:
-    """Columns of a CSV file with a header row, by name."""
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh))
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return {name: data[:, i] for i, name in enumerate(header)}
-
-
-class atomic_write:
-    """Open a temporary file beside ``path``; on success rename it over ``path``, else remove it.
-
-    The folder of ``path`` is made if it does not exist.
-    """
-
-    def __init__(self, path: str | Path, mode: str = "w"):
-        self.path = Path(path)
-        self.mode = mode
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
-        self.fh = os.fdopen(fd, self.mode)
-        return self.fh
-
-    def __exit__(self, exc_type, exc, tb):
-        self.fh.close()
-        if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            os.unlink(self.tmp)
-        return False
-
-
-def nan_to_none(obj):
-    """Replace non-finite floats by None, so that the JSON is standard (NaN is not JSON)."""
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: nan_to_none(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [nan_to_none(v) for v in obj]
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
+def load_runs(folder: str | Path) -> list[Run]:
+    """Every run below ``folder`` (any folder holding a run.json), in path order."""
+    paths = sorted(Path(folder).rglob(RUN_FILE))
+    if not paths:
+        raise FileNotFoundError(f"{folder}: no {RUN_FILE} found below it")
+    return [Run.load(p.parent) for p in paths]

@@ -13,7 +13,8 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from .spec import G, BedSpec, ProjectileSpec, SolverSpec
+from ..spec import G, BedSpec, ProjectileSpec, SolverSpec
+from .geometry import expected_grains
 
 WALL_HEIGHT_FACTOR = 4.0
 """Side walls reach this many fill depths up, so that no splash leaves the box."""
@@ -23,11 +24,6 @@ HASH_CELL_DIAMETERS = 2.0
 """Spatial-hash cell size, in mean grain diameters."""
 HASH_CELLS_PER_GRAIN = 10
 """Spatial-hash table size per grain (Chipmunk suggests about 10 times the number of shapes)."""
-
-
-def expected_grains(bed: BedSpec) -> int:
-    """Rough number of grains in the bed, for sizing the spatial hash."""
-    return int(bed.width * bed.fill_depth / (0.7 * bed.grain_diameter**2)) + 1
 
 
 def grain_material(bed: BedSpec) -> tuple[float, float]:

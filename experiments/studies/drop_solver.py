@@ -1,6 +1,6 @@
 """The drop phase's solver settings on the very same beds: what moves d1, k/m and the depth drift.
 
-    python experiments/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
+    python experiments/studies/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
                                       [--arms iterations_120 dt_5e-5 ...] [--depths 0.5 0.75 1 1.25]
 
 The convergence study and the ensembles change a solver setting for the whole
@@ -37,11 +37,11 @@ import numpy as np
 from scipy import stats
 
 from bed2d.analysis import AnalysisOptions, analyze, depth_drift, depth_drift_interval, depth_scatter, pooled_ratios
-from bed2d.cache import share_beds
+from bed2d.sim.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, Config, ConfigError, load_config
-from bed2d.sweep import SweepSpec, run_sweep
+from bed2d.execution.sweep import SweepSpec, run_sweep
 
 ARMS = {
     "iterations_15": {"iterations": 15},
@@ -92,8 +92,8 @@ def summarize(name: str, res, ref) -> dict:
     row["per_depth_D_b/d1"] = (c * d).tolist()
     row["per_depth_D_b/d1_std"] = (std * d).tolist()
     scatter = depth_scatter(c, std)
-    row["depth_chi2"], row["depth_chi2_dof"] = scatter["chi2"], scatter["dof"]
-    row["depth_scatter_tau/c"] = scatter["tau"] / res.joint["c"]
+    row["depth_chi2"], row["depth_chi2_dof"] = scatter.chi2, scatter.dof
+    row["depth_scatter_tau/c"] = scatter.tau / res.joint["c"]
     row["depth_drift"] = float(depth_drift(c))
     row["depth_drift_ci95"] = depth_drift_interval(c, std)["ci"]
     depth = {(x.seed, x.height): x.final_depth for x in res.drops}

@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .spec import G
+from ..spec import G
 
 
 def speed_squared(depth, v0: float, k_over_m: float, d1: float, g: float = G):

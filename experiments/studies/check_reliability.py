@@ -1,6 +1,6 @@
 """How often the trend checks pass on independent sets of the check's size: is a verdict robust, or luck of the seeds?
 
-    python experiments/check_reliability.py RUNS_DIR [RUNS_DIR ...] [--group 6 [16 ...]] [--out DIR]
+    python experiments/studies/check_reliability.py RUNS_DIR [RUNS_DIR ...] [--group 6 [16 ...]] [--out DIR]
 
 `bed2d check` judges one set of drops (by default 6 bed realizations x 8 impact
 speeds). Here stored drops (any folders of runs: a sweep, an ensemble, a
@@ -20,8 +20,8 @@ from pathlib import Path
 
 from bed2d.analysis import AnalysisOptions, DropData, analyze
 from bed2d.record import atomic_write
-from bed2d.report import load_runs
-from bed2d.trends import check_trends
+from bed2d.record import load_runs
+from bed2d.analysis.trends import check_trends
 
 
 def seed_groups(seeds, size: int) -> list[tuple[int, ...]]:
@@ -43,7 +43,7 @@ def check_groups(runs, size: int, options: AnalysisOptions | None = None) -> lis
     for group in seed_groups([_seed(r) for r in runs], size):
         mine = [r for r in runs if _seed(r) in group]
         ok = [r for r in mine if getattr(r, "ok", True)]
-        trends = check_trends(analyze(ok, options).to_json(), n_runs=len(mine), failed=len(mine) - len(ok))
+        trends = check_trends(analyze(ok, options), n_runs=len(mine), failed=len(mine) - len(ok))
         rows.append({"group": size, "seeds": f"{group[0]}-{group[-1]}", "n_drops": len(mine),
                      **{t.label: t.passed for t in trends}, "measured": {t.label: t.measured for t in trends}})
     return rows

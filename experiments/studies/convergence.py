@@ -1,6 +1,6 @@
 """Convergence of the force-law numbers against the numerical and container settings.
 
-    python experiments/convergence.py [--out experiments/output/convergence] [--seeds 1 2 3] [--heights 8]
+    python experiments/studies/convergence.py [--out experiments/output/convergence] [--seeds 1 2 3] [--heights 8]
 
 One setting at a time is changed from the default configuration (time step,
 solver iterations, collision slop, container width, fill depth, grains per
@@ -16,7 +16,7 @@ share beds, as the iteration arms do; each its own otherwise), the depth as
 a standard error over seeds. `--only FIELD[=VALUE]` runs some settings only,
 so more seeds can go where they matter::
 
-    python experiments/convergence.py --seeds $(seq 1 32) --only bed.width=0.256 bed.fill_depth
+    python experiments/studies/convergence.py --seeds $(seq 1 32) --only bed.width=0.256 bed.fill_depth
 
 Writes ``convergence.csv``, ``convergence.png`` and ``convergence.md`` (the
 verdict: which settings change the results by less than 5 %) in --out.
@@ -25,7 +25,7 @@ Takes about 50 minutes on 2 cores with the default arguments at the
 60-iteration default (stop 15: 6 minutes for the 24 beds, 41 for 269 drops;
 the deep arm's 120 iterations add about 5).
 With 3 realizations per setting the d1 and k/m columns cannot resolve 5 %:
-the paired study on 32 realizations (experiments/drop_solver.py,
+the paired study on 32 realizations (experiments/studies/drop_solver.py,
 docs/validation.md 1d) is the evidence for the solver settings.
 """
 
@@ -41,11 +41,11 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.analysis import MIN_REALIZATIONS, AnalysisOptions, analyze, pooled_ratios
-from bed2d.bed import settling_fields
+from bed2d.sim.bed import settling_fields
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, Config, load_config
-from bed2d.sweep import drop_configs, heights_for_speeds, run_drops, run_key
+from bed2d.execution.sweep import drop_configs, heights_for_speeds, run_drops, run_key
 
 TOLERANCE = 0.05
 """A setting is converged when the finer value changes every quantity by less than this (relative)."""

@@ -15,9 +15,9 @@ matplotlib.use("Agg")  # files only; no display needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from . import forcelaw  # noqa: E402
-from .analysis import ForceLawResult, collapse_samples  # noqa: E402
-from .spec import G  # noqa: E402
+from ..analysis import forcelaw  # noqa: E402
+from ..analysis import ForceLawResult, collapse_samples  # noqa: E402
+from ..spec import G  # noqa: E402
 
 CMAP = "viridis"
 
@@ -90,32 +90,29 @@ def figure1(res: ForceLawResult, out: Path) -> Path:
 def figure2(res: ForceLawResult, out: Path) -> Path:
     """Final depth against H = h + d and against |v0|; the jump in a at stoppage; predicted against measured depth."""
     laws = res.laws
-    per = laws["per_drop"]
-    d = np.array(per["final_depth"])
-    H = np.array(per["total_drop"])
-    v0 = np.array(per["impact_speed"])
-    jump = np.array(per["accel_jump"])
-    pred = np.array(laws["predicted_final_depth"])
+    d, v0, jump = res.per_drop("final_depth"), res.per_drop("impact_speed"), res.per_drop("accel_jump")
+    H = res.per_drop("height") + d
+    pred = laws.predicted_final_depth
     colors, _ = _speed_colors(res)
     fig, ax = plt.subplots(2, 2, figsize=(10, 8))
 
     a = ax[0, 0]
     a.scatter(H * 1e2, d * 1e2, c=colors, s=18)
-    d0 = laws["depth_vs_total_drop"]["d0"]
+    d0 = laws.depth_vs_total_drop.d0
     hh = np.geomspace(max(H.min(), 1e-4), H.max(), 50)
     a.plot(hh * 1e2, (d0**2 * hh) ** (1 / 3) * 1e2, "k-", lw=1,
-           label=f"(d$_0^2$H)$^{{1/3}}$, d$_0$={d0 * 1e2:.2f} cm, R$^2$={laws['depth_vs_total_drop']['r2']:.3f}")
+           label=f"(d$_0^2$H)$^{{1/3}}$, d$_0$={d0 * 1e2:.2f} cm, R$^2$={laws.depth_vs_total_drop.r2:.3f}")
     a.set_xscale("log"), a.set_yscale("log")
     a.set_xlabel("total drop distance H = h + d [cm]"), a.set_ylabel("final depth d [cm]")
     a.legend(fontsize=7), a.set_title("(a)", loc="left")
 
     a = ax[0, 1]
     a.scatter(v0, d * 1e2, c=colors, s=18)
-    lf = laws["depth_vs_speed"]
+    lf = laws.depth_vs_speed
     vv = np.linspace(0, v0.max(), 20)
-    a.plot(vv, (lf["intercept"] + lf["slope"] * vv) * 1e2, "k-", lw=1,
-           label=f"d$_0$ + $\\alpha$|v$_0$|: d$_0$={lf['intercept'] * 1e2:.2f} cm, "
-                 f"$\\alpha$={lf['slope'] * 1e3:.1f} ms, R$^2$={lf['r2']:.3f}")
+    a.plot(vv, (lf.intercept + lf.slope * vv) * 1e2, "k-", lw=1,
+           label=f"d$_0$ + $\\alpha$|v$_0$|: d$_0$={lf.intercept * 1e2:.2f} cm, "
+                 f"$\\alpha$={lf.slope * 1e3:.1f} ms, R$^2$={lf.r2:.3f}")
     a.set_xlabel("impact speed |v$_0$| [m/s]"), a.set_ylabel("final depth d [cm]")
     a.legend(fontsize=7), a.set_title("(b)", loc="left")
 
@@ -123,9 +120,9 @@ def figure2(res: ForceLawResult, out: Path) -> Path:
     a.scatter(d * 1e2, jump, c=colors, s=18, label="measured")
     dd = np.linspace(0, d.max(), 20)
     a.plot(dd * 1e2, -G + res.k_over_m * dd, "k--", lw=1, label=f"-g + (k/m) d, k/m = {res.k_over_m:.0f} s$^{{-2}}$")
-    jf = laws["accel_jump_vs_depth"]
-    a.plot(dd * 1e2, jf["intercept"] + jf["slope"] * dd, "r-", lw=0.8,
-           label=f"line fit: slope {jf['slope']:.0f} s$^{{-2}}$, intercept {jf['intercept']:.1f} m/s$^2$")
+    jf = laws.accel_jump_vs_depth
+    a.plot(dd * 1e2, jf.intercept + jf.slope * dd, "r-", lw=0.8,
+           label=f"line fit: slope {jf.slope:.0f} s$^{{-2}}$, intercept {jf.intercept:.1f} m/s$^2$")
     a.set_xlabel("final depth d [cm]"), a.set_ylabel("jump in a at stoppage $\\Delta$a [m/s$^2$]")
     a.legend(fontsize=7), a.set_title("(c)", loc="left")
 
@@ -134,7 +131,7 @@ def figure2(res: ForceLawResult, out: Path) -> Path:
     lim = [0, max(np.nanmax(d), np.nanmax(pred) if np.isfinite(pred).any() else 0) * 1.1e2]
     a.plot(lim, lim, "k:", lw=0.8)
     a.set_xlabel("measured final depth [cm]"), a.set_ylabel("final depth predicted by the fitted law [cm]")
-    a.set_title(f"(d) rms relative error {laws['predicted_depth_rel_error_rms']:.1%}", loc="left")
+    a.set_title(f"(d) rms relative error {laws.predicted_depth_rel_error_rms:.1%}", loc="left")
     fig.tight_layout()
     path = out / "figure2.png"
     fig.savefig(path, dpi=110)
@@ -142,7 +139,7 @@ def figure2(res: ForceLawResult, out: Path) -> Path:
     _write_csv(out / "figure2.csv",
                ["seed", "height_m", "impact_speed_m_s", "final_depth_m", "total_drop_m", "stop_time_s",
                 "accel_jump_m_s2", "predicted_final_depth_m"],
-               zip(per["seed"], per["height"], v0, d, H, per["stop_time"], jump, pred))
+               zip(res.per_drop("seed"), res.per_drop("height"), v0, d, H, res.per_drop("stop_time"), jump, pred))
     return path
 
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from .bed import Bed, build_bed, settling_fields, with_stats
-from .progress import Progress
-from .record import atomic_write
-from .spec import BedSpec, SolverSpec
+from ..progress import Progress
+from ..record import atomic_write
+from ..spec import BedSpec, SolverSpec
 
 CACHE_FORMAT = 1
 """Bumped whenever the way a bed is built or stored changes, so old entries are not reused."""
@@ -83,6 +83,24 @@ def save_bed(bed: Bed, path: Path) -> None:
         np.savez(fh, meta=json.dumps(meta), **{name: getattr(bed, name) for name in ARRAYS})
 
 
+def cached_bed(spec: BedSpec, solver: SolverSpec, cache_dir: Path | None = None) -> Bed | None:
+    """The cached bed for spec and solver, or None if there is none; a bad entry warns and gives None.
+
+    Every path that reads the cache goes through here, so a corrupt entry is never rebuilt silently.
+    """
+    path = cache_path(spec, solver, cache_dir)
+    if not path.exists():
+        return None
+    start = time.perf_counter()
+    try:
+        bed = load_bed(path, spec, solver)
+    except CacheEntryInvalid as exc:
+        warnings.warn(f"bed cache entry {path} is {exc}; rebuilding it", stacklevel=2)
+        return None
+    bed.stats["load_wall_time"] = time.perf_counter() - start
+    return bed
+
+
 def get_bed(spec: BedSpec, solver: SolverSpec, cache_dir: Path | None = None, use_cache: bool = True,
             progress: Progress | None = None) -> tuple[Bed, str]:
     """The settled bed for spec and solver, and where it came from ("cache" or "built").
@@ -90,14 +108,10 @@ def get_bed(spec: BedSpec, solver: SolverSpec, cache_dir: Path | None = None, us
     Building stores the bed in the cache; a bad cache entry is rebuilt with a warning.
     """
     path = cache_path(spec, solver, cache_dir)
-    if use_cache and path.exists():
-        start = time.perf_counter()
-        try:
-            bed = load_bed(path, spec, solver)
-            bed.stats["load_wall_time"] = time.perf_counter() - start
+    if use_cache:
+        bed = cached_bed(spec, solver, cache_dir)
+        if bed is not None:
             return bed, "cache"
-        except CacheEntryInvalid as exc:
-            warnings.warn(f"bed cache entry {path} is {exc}; rebuilding it", stacklevel=2)
     bed = build_bed(spec, solver, progress)
     if use_cache:
         try:

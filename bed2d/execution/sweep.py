@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from .executors import BackendError, default_workers, open_backend
-from .progress import Progress
-from .record import RUN_FILE, Run, atomic_write
-from .spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
+from ..progress import Progress
+from ..record import RUN_FILE, Run, atomic_write, versions
+from ..spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
 
 RUNS_DIR = "runs"
 FAILED_DIR = "failed"
@@ -46,9 +46,20 @@ RESULT_FIELDS = ("status", "impact_speed", "final_depth", "stop_time", "accel_ju
 OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset": "x_offsets"}
 
 
+def physics_versions() -> dict[str, str]:
+    """The versions that change what a drop computes: bed2d's and pymunk's."""
+    v = versions()
+    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"]}
+
+
 def run_key(cfg: Config) -> str:
-    """Stable hash of a drop's full configuration."""
-    return hashlib.sha256(json.dumps(cfg.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+    """Stable hash of a drop's full configuration and of the bed2d and pymunk versions that compute it.
+
+    A store written by another version is therefore not reused: its drops get other keys and are
+    computed again (and the old ones left where they are).
+    """
+    ident = {"config": cfg.to_dict(), "versions": physics_versions()}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def heights_for_speeds(diameter: float, max_speed_over_vc: float, n: int) -> list[float]:
@@ -178,6 +189,11 @@ def _flatten(axes: dict, prefix: str = "") -> dict:
     return out
 
 
+CHECK_SET = SweepSpec(seeds=(1, 2, 3, 4, 5, 6), speeds=8)
+"""``bed2d check``'s drops: 6 realizations x 8 speeds, the smallest set that resolves trend (e),
+the jump at stoppage, at about 2 standard errors on the default bed (docs/validation.md)."""
+
+
 # --- running -------------------------------------------------------------------
 
 @dataclass
@@ -244,7 +260,7 @@ def _result(fut) -> Run | str:
 
 def simulate(cfg: Config, bed) -> Run | str:
     """One drop, in a worker: the run, or the reason it raised (a failed drop is data, not a crash)."""
-    from .drop import drop
+    from ..sim.drop import drop
     try:
         return drop(bed, cfg)
     except Exception as exc:
@@ -252,7 +268,7 @@ def simulate(cfg: Config, bed) -> Run | str:
 
 
 def _bed_id(cfg: Config) -> str:
-    from .cache import cache_key
+    from ..sim.cache import cache_key
     return cache_key(cfg.bed, cfg.solver)
 
 
@@ -261,16 +277,12 @@ def prepare_beds(configs: list[Config], backend, cache_dir, progress: Progress, 
 
     Returns {bed id: what a drop task receives}, i.e. the bed shared to the workers.
     """
-    from .bed import build_bed
-    from .cache import CacheEntryInvalid, cache_path, load_bed, save_bed
+    from ..sim.bed import build_bed
+    from ..sim.cache import cache_path, cached_bed, save_bed
     needed = {_bed_id(c): c for c in configs}
     beds, missing = {}, {}
     for bid, c in needed.items():
-        path = cache_path(c.bed, c.solver, cache_dir)
-        try:
-            beds[bid] = load_bed(path, c.bed, c.solver) if use_cache and path.exists() else None
-        except CacheEntryInvalid:
-            beds[bid] = None
+        beds[bid] = cached_bed(c.bed, c.solver, cache_dir) if use_cache else None  # warns on a bad entry
         if beds[bid] is None:
             missing[bid] = c
     if missing:
@@ -358,9 +370,3 @@ def _get(cfg: Config, name: str):
 
 def _result_row(meta: dict) -> dict:
     return {f: meta.get(f) for f in RESULT_FIELDS}
-
-
-def read_table(path: str | Path) -> list[dict]:
-    """runs.csv as a list of rows (strings)."""
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))

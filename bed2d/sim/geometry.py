@@ -1,9 +1,33 @@
-"""Geometry of a packing of disks: surface profile and area fraction (numpy and scipy only)."""
+"""Geometry of a packing of disks: how many a poured bed holds, its surface profile and area fraction.
+
+numpy and scipy only.
+"""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import cKDTree
+
+POURED_AREA_FRACTION = 0.82
+"""Area fraction of poured frictional polydisperse disks over the whole filled box (the default pours
+2,385 grains by it, and its bulk settles at 0.80); sets how many grains to pour."""
+
+
+def mean_grain_area(bed) -> float:
+    """Expected area [m^2] of one grain of the bed's size distribution (a BedSpec)."""
+    d = bed.grain_diameter
+    if bed.size_distribution == "uniform":  # E[d^2] of d uniform in d (1 +- p)
+        return math.pi / 4 * d**2 * (1 + bed.polydispersity**2 / 3)
+    f, ratio = bed.large_fraction, bed.size_ratio
+    small = d / (f * ratio + (1 - f))
+    return math.pi / 4 * small**2 * (f * ratio**2 + 1 - f)
+
+
+def expected_grains(bed) -> int:
+    """Number of grains that fill the bed's box to its fill depth at POURED_AREA_FRACTION."""
+    return int(round(POURED_AREA_FRACTION * bed.width * bed.fill_depth / mean_grain_area(bed)))
 
 
 def surface_profile(position: np.ndarray, radius: np.ndarray, width: float, cell: float,

@@ -19,13 +19,9 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection, LineCollection  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from .frames import Frames  # noqa: E402
+from ..record.frames import DEFAULT_FRAME_INTERVAL, DEFAULT_PLAYBACK, Frames  # noqa: E402, F401
 
 PROJECTILE_COLOR = (0.85, 0.1, 0.1)
-DEFAULT_FRAME_INTERVAL = 0.002
-"""Simulated time between frames [s]."""
-DEFAULT_PLAYBACK = 4.0
-"""Seconds the penetration (to rest) takes to play by default."""
 
 
 @dataclass(frozen=True)
@@ -144,13 +140,3 @@ def render_gif(frames: Frames, path: str | Path, stop_time: float, final_depth: 
     return {"frames": len(images), "frame_ms": frame_ms, "duration_s": sum(durations) / 1000,
             "slow_motion": slow_motion, "view_box": (x0, x1, y0, y1), "size_px": (width_px, height_px),
             "frame_indices": shown}
-
-
-def animate_drop(bed, cfg, path: str | Path, interval: float = DEFAULT_FRAME_INTERVAL,
-                 options: AnimationOptions | None = None, progress=None):
-    """Drop with frames recorded every ``interval`` seconds and render them; returns (run, gif info)."""
-    from .writers import record_frames  # the simulator, only when simulating
-    run, frames = record_frames(bed, cfg, interval, progress=progress)
-    s = run.summary
-    info = render_gif(frames, path, s.stop_time, s.final_depth, options)
-    return run, info

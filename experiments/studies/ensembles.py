@@ -1,6 +1,6 @@
 """How many bed realizations the default needs for 10 % confidence intervals on d1 and k/m.
 
-    python experiments/ensembles.py [--out experiments/output/ensembles] [--seeds 1 2 ... 32] [--heights 8]
+    python experiments/studies/ensembles.py [--out experiments/output/ensembles] [--seeds 1 2 ... 32] [--heights 8]
 
 Each seed is one bed realization with drops at --heights impact speeds (0 to
 7 sqrt(g D_b)). Two answers, side by side:
@@ -34,7 +34,7 @@ from bed2d.analysis import AnalysisOptions, PooledFit, analyze
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, load_config
-from bed2d.sweep import SweepSpec, run_sweep
+from bed2d.execution.sweep import SweepSpec, run_sweep
 
 TARGET = 0.10
 """Wanted half-width of the 95 % interval, relative to the value."""

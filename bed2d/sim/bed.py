@@ -13,13 +13,10 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from .geometry import bulk_area_fraction, surface_profile
-from .progress import Progress
-from .spec import G, BedSpec, SolverSpec
+from .geometry import POURED_AREA_FRACTION, bulk_area_fraction, surface_profile
+from ..progress import Progress
+from ..spec import G, BedSpec, SolverSpec
 from .world import BodyReader, add_grains, make_space
-
-TARGET_AREA_FRACTION = 0.82
-"""Expected packing of poured frictional polydisperse disks; sets how many grains to pour."""
 
 SETTLE_CHECK_EVERY = 100
 """Steps between checks of the fastest grain during settling."""
@@ -72,7 +69,7 @@ def pour_diameters(spec: BedSpec, rng: np.random.Generator) -> np.ndarray:
     """Diameters of enough grains to fill the box to fill_depth at the expected packing."""
     sample = grain_diameters(spec, 4096, np.random.default_rng(rng.integers(2**63)))
     mean_area = float(np.mean(math.pi * sample**2 / 4))
-    n = int(round(TARGET_AREA_FRACTION * spec.width * spec.fill_depth / mean_area))
+    n = int(round(POURED_AREA_FRACTION * spec.width * spec.fill_depth / mean_area))
     return grain_diameters(spec, n, rng)
 
 

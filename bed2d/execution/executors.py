@@ -41,8 +41,9 @@ class InlineExecutor(Executor):
 
 @dataclass
 class Backend:
+    """An executor, how to share a large argument with its tasks, and its name for the progress line."""
+
     executor: Executor
-    workers: int
     share: Callable[[Any], Any]
     name: str
 
@@ -64,11 +65,11 @@ def open_backend(workers: int | None = None, scheduler: str | None = None) -> It
         return
     workers = workers or default_workers()
     if workers == 1:
-        yield Backend(InlineExecutor(), 1, lambda obj: obj, "in process")
+        yield Backend(InlineExecutor(), lambda obj: obj, "in process")
         return
     # spawn, not fork: pymunk's C state must not be inherited half-initialised
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        yield Backend(pool, workers, lambda obj: obj, f"{workers} processes")
+        yield Backend(pool, lambda obj: obj, f"{workers} processes")
 
 
 @contextmanager
@@ -85,5 +86,5 @@ def _dask_backend(address: str) -> Iterator[Backend]:
         workers = max(1, sum(client.nthreads().values()))
         # pure=False: every submission is its own task (our run keys deduplicate already)
         executor = client.get_executor(pure=False)
-        yield Backend(executor, workers, lambda obj: client.scatter(obj, broadcast=True, hash=False),
+        yield Backend(executor, lambda obj: client.scatter(obj, broadcast=True, hash=False),
                       f"dask at {address} ({workers} worker threads)")

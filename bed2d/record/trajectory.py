@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import savgol_filter
 
-from .spec import G
+from ..spec import G
 
 COLUMNS = ("t", "z", "v", "a", "a_smooth", "f_contact", "x")
 UNITS = {"t": "s", "z": "m", "v": "m/s", "a": "m/s^2", "a_smooth": "m/s^2", "f_contact": "N", "x": "m"}
@@ -59,14 +59,25 @@ class Trajectory:
         return summarize(self)
 
 
+def savgol_window(window: float, dt: float, n_samples: int) -> int:
+    """Samples in a smoothing window of ``window`` seconds: odd, at least 5, no longer than the data."""
+    n = int(round(window / dt)) | 1
+    return max(5, min(n, n_samples if n_samples % 2 else n_samples - 1))
+
+
 def smooth_acceleration(t: np.ndarray, v: np.ndarray, window: float) -> np.ndarray:
     """dv/dt from a local quadratic (Savitzky-Golay) fit of v over ``window`` seconds."""
     if len(t) < 5:
         return np.gradient(v, t) if len(t) > 1 else np.zeros_like(v)
     dt = float(t[1] - t[0])
-    n = int(round(window / dt)) | 1  # savgol needs an odd window, no longer than the data
-    n = max(5, min(n, len(t) if len(t) % 2 else len(t) - 1))
-    return savgol_filter(v, n, polyorder=2, deriv=1, delta=dt, mode="interp")
+    return savgol_filter(v, savgol_window(window, dt, len(t)), polyorder=2, deriv=1, delta=dt, mode="interp")
+
+
+def smooth(values: np.ndarray, dt: float, window: float) -> np.ndarray:
+    """``values`` smoothed by the same local quadratic fit over ``window`` seconds as a_smooth."""
+    if len(values) < 5:
+        return values
+    return savgol_filter(values, savgol_window(window, dt, len(values)), polyorder=2, mode="interp")
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from .analysis import widest_error
-from .spec import G
+from ..spec import G
+from .fixed_depths import DepthScatter, depth_drift, depth_drift_interval, widest_error
+from .result import DepthCoefficient, ForceLawResult
 
 FAST_SPREAD_MAX = 0.15
 PER_DEPTH_FALSE_ALARM = 0.05
@@ -52,19 +53,19 @@ class Trend:
         return f"{self.label} {self.name}: {'PASS' if self.passed else 'FAIL'}: {self.measured}; rule: {self.rule}"
 
 
-def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Trend]:
-    """The trend checks on ``j``, the analysis as :meth:`ForceLawResult.to_json` gives it.
+def check_trends(res: ForceLawResult, n_runs: int | None = None, failed: int = 0) -> list[Trend]:
+    """The trend checks on the analysis ``res``.
 
     n_runs, failed: how many drops the set had and how many failed; a failed drop fails the "runs" check.
     """
-    D, tc = j["projectile_diameter"], j["T_c"]
-    per = j["per_drop"]
-    h, depth = np.array(per["height"]), np.array(per["final_depth"])
-    v0, t_stop, jump = np.array(per["impact_speed"]), np.array(per["stop_time"]), np.array(per["accel_jump"])
+    D, tc = res.diameter, res.T_c
+    h, depth = res.per_drop("height"), res.per_drop("final_depth")
+    t_stop, jump = res.per_drop("stop_time"), res.per_drop("accel_jump")
+    n_drops = len(res.drops)
     out = []
-    n = n_runs if n_runs is not None else j["n_drops"]
-    out.append(Trend("runs", "every drop came to rest", failed == 0 and j["n_drops"] == n,
-                     f"{j['n_drops']} of {n} drops at rest, {failed} failed", "all drops at rest, none failed"))
+    n = n_runs if n_runs is not None else n_drops
+    out.append(Trend("runs", "every drop came to rest", failed == 0 and n_drops == n,
+                     f"{n_drops} of {n} drops at rest, {failed} failed", "all drops at rest, none failed"))
 
     heights = np.unique(h)
     mean_depth = np.array([depth[h == x].mean() for x in heights])
@@ -76,37 +77,19 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
     moving = heights[heights > 0]
     t_fast = float(np.nanmean(t_stop[h == moving.max()])) if len(moving) else math.nan
     t_slow = float(np.nanmean(t_stop[h == moving.min()])) if len(moving) else math.nan
-    spread = j["stop_time"]["fast_rel_spread"]
+    spread = res.laws.stop_time.fast_rel_spread
     out.append(Trend("(b)", "stop time: fast impacts stop sooner, and alike",
                      bool(t_fast < t_slow and spread < FAST_SPREAD_MAX),
                      f"t_stop fastest {t_fast / tc:.2f} T_c, slowest moving {t_slow / tc:.2f} T_c; "
                      f"fast-half spread {spread:.1%}",
                      f"fastest < slowest, spread < {FAST_SPREAD_MAX:.0%}"))
 
-    c = j["drag"]["c"]
-    c_std = widest_error(j["drag"].get("c_std"), j["drag"].get("c_se_realizations"), empty=0.0)
-    rows, ok = [], True
-    fitted = [p for p in j["fixed_depths"] if p["c_alone"] is not None and math.isfinite(p["c_alone"])]
-    sigmas = per_depth_sigmas(len(fitted))
-    for p in fitted:
-        ci, sigma = p["c_alone"], widest_error(p.get("c_alone_std"), p.get("c_alone_std_realizations"), empty=0.0)
-        tol = max(sigmas * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
-        agree = ci > 0 and abs(ci - c) <= tol
-        ok &= agree
-        rows.append(f"{abs(p['depth/D_b']):.2f} D_b: {ci * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
-    drift, (d_lo, d_hi) = j["drag"].get("depth_drift", math.nan), _drift_interval(j["drag"])
-    no_drift = abs(drift - 1) <= DRIFT_TOL or d_lo <= 1 <= d_hi
-    out.append(Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows and no_drift),
-                     f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(j["drag"])
-                     + _scatter_text(j["drag"]),
-                     f"each > 0 and within max({sigmas:.2f} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint value "
-                     f"({sigmas:.2f} sigma: {PER_DEPTH_FALSE_ALARM:.0%} false alarms over {len(fitted)} depths); "
-                     f"deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1"))
+    out.append(same_drag_at_each_depth(res))
 
-    k, (k_lo, _) = j["friction"]["k_over_m"], j["friction"]["k_over_m_ci95"]
-    out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo is not None and k_lo > 0),
+    k, (k_lo, _) = res.k_over_m, res.k_over_m_ci95
+    out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo > 0),
                      f"(k/m)/(g/D_b) = {k * D / G:.3f}, 95 % interval from {k_lo * D / G:.3f}"
-                     if k_lo is not None else f"(k/m) = {k:.3g} s^-2, no interval",
+                     if math.isfinite(k_lo) else f"(k/m) = {k:.3g} s^-2, no interval",
                      "k > 0 and the 95 % interval excludes 0"))
 
     good = np.isfinite(depth) & np.isfinite(jump)
@@ -120,12 +103,38 @@ def check_trends(j: dict, n_runs: int | None = None, failed: int = 0) -> list[Tr
                      f"slope {slope:.4g} ± {se:.2g} s^-2 (R^2 {r2:.2f}; the law expects k/m = {k:.4g})",
                      f"slope > {JUMP_SLOPE_SIGMAS:g} standard errors above 0"))
 
-    r2v = j["depth_vs_speed"]["r2"]
-    out.append(Trend("(f)", "final depth is linear in impact speed", bool(r2v >= DEPTH_SPEED_R2_MIN),
-                     f"R^2 {r2v:.3f}, d0 = {j['depth_vs_speed']['d0/D_b']:.3f} D_b, "
-                     f"alpha = {j['depth_vs_speed']['alpha/T_c']:.3f} T_c",
+    line = res.laws.depth_vs_speed
+    out.append(Trend("(f)", "final depth is linear in impact speed", bool(line.r2 >= DEPTH_SPEED_R2_MIN),
+                     f"R^2 {line.r2:.3f}, d0 = {line.intercept / D:.3f} D_b, alpha = {line.slope / tc:.3f} T_c",
                      f"R^2 >= {DEPTH_SPEED_R2_MIN}"))
     return out
+
+
+def same_drag_at_each_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:
+    """Check (c) on ``res``, or on other per-depth coefficients given in its place (to probe the rule)."""
+    D, c = res.diameter, res.c
+    depths = res.fixed_depths if fixed_depths is None else fixed_depths
+    c_std = widest_error(res.c_std, res.c_se_realizations, empty=0.0)
+    fitted = [p for p in depths if p.fitted]
+    sigmas = per_depth_sigmas(len(fitted))
+    rows, ok = [], True
+    for p in fitted:
+        sigma = widest_error(p.c_std, p.c_std_realizations, empty=0.0)
+        tol = max(sigmas * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
+        agree = p.c > 0 and abs(p.c - c) <= tol
+        ok &= agree
+        rows.append(f"{abs(p.depth) / D:.2f} D_b: {p.c * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
+    c_all = [p.c for p in depths]
+    drift = float(depth_drift(c_all))
+    d_lo, d_hi = depth_drift_interval(c_all, [p.error for p in depths])["ci"]
+    no_drift = abs(drift - 1) <= DRIFT_TOL or d_lo <= 1 <= d_hi
+    scatter = scatter_text(res.depth_scatter, c)
+    return Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows and no_drift),
+                 f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(drift, (d_lo, d_hi))
+                 + (f"; {scatter}" if scatter else ""),
+                 f"each > 0 and within max({sigmas:.2f} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint value "
+                 f"({sigmas:.2f} sigma: {PER_DEPTH_FALSE_ALARM:.0%} false alarms over {len(fitted)} depths); "
+                 f"deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1")
 
 
 def per_depth_sigmas(n_depths: int) -> float:
@@ -133,37 +142,28 @@ def per_depth_sigmas(n_depths: int) -> float:
     a set where one d1 holds with chance PER_DEPTH_FALSE_ALARM (Bonferroni; 2.50 for 4 depths).
 
     2 sigma at each of 4 depths failed 13.5 % of synthetic sets on which the law holds exactly
-    (experiments/check_null.py, docs/validation.md 1h).
+    (experiments/studies/check_null.py, docs/statistics.md).
     """
     return float(stats.norm.isf(PER_DEPTH_FALSE_ALARM / (2 * max(1, n_depths))))
 
 
-def _finite(x) -> bool:
-    return x is not None and math.isfinite(x)
-
-
-def _drift_interval(drag: dict) -> tuple[float, float]:
-    """The drift's 95 % interval, NaN where it has none."""
-    ci = drag.get("depth_drift_ci95")
-    return tuple(ci) if ci and all(_finite(x) for x in ci) else (math.nan, math.nan)
-
-
-def _drift_text(drag: dict) -> str:
-    r, ci = drag.get("depth_drift"), _drift_interval(drag)
-    if r is None or not math.isfinite(r):
+def _drift_text(drift: float, ci: tuple[float, float]) -> str:
+    if not math.isfinite(drift):
         return ""
     ci_text = f" [95 %: {ci[0]:.2f}, {ci[1]:.2f}]" if all(math.isfinite(x) for x in ci) else ""
-    return f"; deep/shallow half {r:.2f}{ci_text}"
+    return f"; deep/shallow half {drift:.2f}{ci_text}"
 
 
-def _scatter_text(drag: dict) -> str:
-    """The depths' spread beyond their errors, relative to the joint coefficient (reported, not judged)."""
-    sc, c = drag.get("depth_scatter"), drag["c"]
-    if not sc or not _finite(sc["tau"]) or c <= 0:
+def scatter_text(sc: DepthScatter, c: float) -> str:
+    """The depths' spread beyond their errors, relative to the joint coefficient (reported, not judged).
+
+    The one wording of it, for the check's table and for summary.md.
+    """
+    if not math.isfinite(sc.tau) or c <= 0:
         return ""
-    lo, hi = sc["tau_ci95"]
-    return (f"; chi^2 about one value {sc['chi2']:.1f}/{sc['dof']} (p {sc['p']:.2g}), "
-            f"spread beyond errors {sc['tau'] / c:.0%} of the joint [95 %: {lo / c:.0%}, {hi / c:.0%}]")
+    lo, hi = sc.tau_ci95
+    return (f"chi^2 about one value {sc.chi2:.1f}/{sc.dof} (p {sc.p:.2g}), "
+            f"spread beyond errors {sc.tau / c:.0%} of the joint [95 %: {lo / c:.0%}, {hi / c:.0%}]")
 
 
 def format_table(trends: list[Trend]) -> str:

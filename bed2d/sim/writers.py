@@ -1,4 +1,4 @@
-"""Drop writers: things that look at the live space every ``period`` steps (see :mod:`bed2d.drop`).
+"""Drop writers: things that look at the live space every ``period`` steps (see :mod:`bed2d.sim.drop`).
 
 :class:`FrameRecorder` collects grain positions and contact forces for an
 animation, only at the frame interval, with pymunk's batch API.
@@ -6,14 +6,11 @@ animation, only at the frame interval, with pymunk's batch API.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pymunk
 import pymunk.batch
 
-from .frames import Frames
-from .spec import G
+from ..record.frames import Frames
 from .world import BodyReader
 
 ARBITER_FIELDS = (pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
@@ -68,14 +65,3 @@ class FrameRecorder:
         f.projectile.append((p.x, p.y))
         f.contacts.append(np.column_stack([a[keep], b[keep]]).astype(np.int32))
         f.normal_force.append(force[keep].astype(np.float32))
-
-
-def record_frames(bed, cfg, interval: float, progress=None):
-    """Drop with a frame recorder attached; returns (run, frames)."""
-    from .drop import drop
-
-    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * G * cfg.drop.height))
-    run = drop(bed, cfg, writers=[recorder], progress=progress)
-    # frames hold time since release; the record's first row is one stride after release
-    recorder.frames.t_contact = cfg.solver.dt * cfg.drop.record_stride - float(run.trajectory.t[0])
-    return run, recorder.frames

@@ -22,10 +22,11 @@ import pymunk
 import pymunk.batch
 
 from .bed import Bed, settling_fields
-from .progress import Progress
-from .record import Run
-from .spec import G, Config
-from .trajectory import Trajectory
+from ..progress import Progress
+from ..record import Run
+from ..spec import G, Config
+from ..record.trajectory import Trajectory
+from .writers import FrameRecorder
 from .world import PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, make_space, projectile_mass
 
 START_GAP_FRACTION = 0.05
@@ -255,3 +256,12 @@ def max_overlap(space: pymunk.Space) -> float:
     pymunk.batch.get_space_arbiters(space, fields, buf)
     dist = np.frombuffer(buf.float_buf(), dtype=np.float64)
     return float(max(0.0, -dist.min())) if len(dist) else 0.0
+
+
+def record_frames(bed, cfg, interval: float, progress=None):
+    """Drop with a frame recorder attached; returns (run, frames)."""
+    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * G * cfg.drop.height))
+    run = drop(bed, cfg, writers=[recorder], progress=progress)
+    # frames hold time since release; the record's first row is one stride after release
+    recorder.frames.t_contact = cfg.solver.dt * cfg.drop.record_stride - float(run.trajectory.t[0])
+    return run, recorder.frames

@@ -9,6 +9,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+DEFAULT_FRAME_INTERVAL = 0.002
+"""Simulated time between frames [s]."""
+DEFAULT_PLAYBACK = 4.0
+"""Seconds the penetration (to rest) takes to play by default."""
+
+
 @dataclass
 class Frames:
     """Recorded frames (SI units). Index ``n`` in ``contacts`` is the projectile; 0..n-1 are grains."""

@@ -1,6 +1,6 @@
 """How often `bed2d check` fails when the force law holds exactly: the false-alarm rate of its verdicts.
 
-    python experiments/check_null.py [--sets 200] [--pattern none|default] [--beds 6] [--workers 2] [--out DIR]
+    python experiments/studies/check_null.py [--sets 200] [--pattern none|default] [--beds 6] [--workers 2] [--out DIR]
 
 Each synthetic set has the check's shape: 6 bed realizations (--beds) x 8 impact speeds
 0-7 sqrt(g D_b), projectile D_b = 1.6 cm. Every drop is integrated (RK4, dt =
@@ -44,8 +44,8 @@ from scipy import signal, stats
 from bed2d.analysis import AnalysisOptions, DropData, analyze, widest_error
 from bed2d.record import atomic_write
 from bed2d.spec import G
-from bed2d.trajectory import Trajectory, summarize
-from bed2d.trends import check_trends
+from bed2d.record.trajectory import Trajectory, summarize
+from bed2d.analysis.trends import check_trends
 
 D_B = 0.016                       # m, the default projectile
 V_C = math.sqrt(G * D_B)          # m/s
@@ -185,8 +185,9 @@ def synthetic_set(index: int, spec: NullSpec) -> list[DropData]:
 
 def check_set(index: int, spec: NullSpec) -> dict:
     """The analysis and the trend checks on one synthetic set: a CSV row."""
-    j = analyze(synthetic_set(index, spec), AnalysisOptions(n_bootstrap=spec.n_bootstrap)).to_json()
-    trends = {t.label: t.passed for t in check_trends(j)}
+    res = analyze(synthetic_set(index, spec), AnalysisOptions(n_bootstrap=spec.n_bootstrap))
+    trends = {t.label: t.passed for t in check_trends(res)}
+    j = res.to_json()
     row = {"set": index, **trends, "D_b/d1": j["drag"]["c"] * D_B}
     for p in j["fixed_depths"]:
         z = f"{abs(p['depth/D_b']):g}"

@@ -1,0 +1,155 @@
+"""Errors by resampling: the bootstrap over drops, and fits over whole bed realizations.
+
+Drops on one bed share its force chains, so the spread between realizations,
+not the bootstrap over drops, is the error to compare settings by.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..spec import G
+from .collapse import collapse_samples, fit_linear_friction
+from .drops import AnalysisOptions
+from .fixed_depths import DepthPoints, joint_fit, per_depth_fits
+
+if TYPE_CHECKING:
+    from .result import ForceLawResult
+
+
+def bootstrap(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) -> dict:
+    """Resample drops with replacement; refit d1, each F_i, each per-depth c_i and k/m."""
+    rng = np.random.default_rng(opts.seed)
+    n = len(drops)
+    samples = {"c": [], "F_over_m": [], "per_depth_c": [], "k_over_m": []}
+    per_run_collapse = [collapse_samples([d], 0.0) for d in drops]  # s, a+g, _ with c = 0
+    v2 = [d.v[d.moving] ** 2 for d in drops]
+    for _ in range(opts.n_bootstrap):
+        pick = rng.integers(0, n, n)
+        idx = np.concatenate([np.nonzero(points.run == p)[0] for p in pick])
+        sub = points.subset(idx) if len(idx) else None
+        if sub is None or len(np.unique(sub.depth)) < 2:
+            continue
+        fit = joint_fit(sub, n_depths)
+        samples["c"].append(fit["c"])
+        samples["F_over_m"].append(fit["F_over_m"])
+        samples["per_depth_c"].append([p["c"] for p in per_depth_fits(sub, n_depths)])
+        s = np.concatenate([per_run_collapse[p][0] for p in pick])
+        f = np.concatenate([per_run_collapse[p][1] - fit["c"] * v2[p] for p in pick])
+        samples["k_over_m"].append(fit_linear_friction(s, f))
+    out = {}
+    for key, vals in samples.items():
+        arr = np.array(vals, dtype=float)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
+            out[key] = {"std": np.nanstd(arr, axis=0).tolist(),
+                        "ci68": np.nanpercentile(arr, [16, 84], axis=0).tolist(),
+                        "ci95": np.nanpercentile(arr, [2.5, 97.5], axis=0).tolist()}
+    out["n_resamples"] = len(samples["c"])
+    return out
+
+
+MIN_REALIZATIONS = 3
+"""Bed realizations (seeds) needed for the spread between their separate fits."""
+
+
+def between_realizations(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) -> dict:
+    """c = 1/d1 and k/m fitted on each bed realization alone; their standard errors over realizations.
+
+    Drops on one bed share its force chains, so the bootstrap over drops
+    under-covers d1 (by 1.15-1.5x on the default, docs/statistics.md);
+    the spread between separate fits is the honest error of a pooled value.
+    The per-depth coefficients, too noisy to fit on one bed, get theirs from
+    resampling whole realizations (pooled fits of each resample).
+    """
+    seeds = np.array([d.seed for d in drops])
+    per = []
+    for seed in np.unique(seeds):
+        mine = np.nonzero(seeds == seed)[0]
+        sub = points.subset(np.isin(points.run, mine))
+        if len(np.unique(sub.depth)) < 2:
+            continue
+        c = joint_fit(sub, n_depths)["c"]
+        s, f, _ = collapse_samples([drops[i] for i in mine], c)
+        per.append((int(seed), c, fit_linear_friction(s, f)))
+    n = len(per)
+    out = {"n": n, "seed": [p[0] for p in per], "c": [p[1] for p in per], "k_over_m": [p[2] for p in per]}
+    for key in ("c", "k_over_m"):
+        x = np.array(out[key], dtype=float)
+        ok = n >= MIN_REALIZATIONS and np.isfinite(x).all()
+        out[f"{key}_se"] = float(x.std(ddof=1) / math.sqrt(n)) if ok else float("nan")
+    out["per_depth_c_std"] = [float("nan")] * n_depths
+    if n >= MIN_REALIZATIONS:
+        out["per_depth_c_std"] = _per_depth_std_over_realizations(seeds, points, n_depths, opts)
+    return out
+
+
+class PooledFit:
+    """The pooled D_b/d1 and (k/m)/(g/D_b) of a result's drops on any multiset of its realizations.
+
+    For resampling whole realizations (bed seeds) without analysing again: each
+    seed's fixed-depth points and friction-collapse samples are kept, and the
+    collapse is linear in c, so a resample is one joint fit and one line.
+    """
+
+    def __init__(self, res: "ForceLawResult"):
+        self.res = res
+        seed = np.array([d.seed for d in res.drops])
+        self.seeds = sorted(int(s) for s in np.unique(seed))
+        self.rows = {s: np.nonzero(seed[res.points.run] == s)[0] for s in self.seeds}
+        self.samples = {}
+        for s in self.seeds:
+            mine = [d for d in res.drops if d.seed == s]
+            depth, f0, _ = collapse_samples(mine, 0.0)
+            self.samples[s] = (depth, f0, f0 - collapse_samples(mine, 1.0)[1])  # f0 - f(c=1) = v^2
+
+    def __call__(self, seeds) -> tuple[float, float]:
+        points = self.res.points.subset(np.concatenate([self.rows[s] for s in seeds]))
+        c = joint_fit(points, len(self.res.depths))["c"]
+        depth, f0, v2 = (np.concatenate(x) for x in zip(*(self.samples[s] for s in seeds)))
+        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
+
+
+def pooled_ratios(res: "ForceLawResult", ref: "ForceLawResult", paired: bool, n_resamples: int = 400,
+                  seed: int = 0) -> dict:
+    """Pooled D_b/d1 and (k/m)/(g/D_b) of ``res`` over ``ref``'s, with 95 % intervals from resampling realizations.
+
+    paired: both dropped on the same beds (only the drop phase differs), so both
+    take the same picks of their common seeds and the beds' own noise cancels;
+    otherwise each resamples its own realizations.
+    """
+    arm, base = PooledFit(res), PooledFit(ref)
+    rng = np.random.default_rng(seed)
+    if paired:
+        common = sorted(set(arm.seeds) & set(base.seeds))
+        picks = [(common, common)] + [(p, p) for p in (list(rng.choice(common, len(common)))
+                                                       for _ in range(n_resamples))]
+    else:
+        picks = [(arm.seeds, base.seeds)] + [(list(rng.choice(arm.seeds, len(arm.seeds))),
+                                              list(rng.choice(base.seeds, len(base.seeds))))
+                                             for _ in range(n_resamples)]
+    ratio = np.array([np.divide(arm(a), base(b)) for a, b in picks])
+    out = {}
+    for j, label in enumerate(("D_b/d1", "(k/m)/(g/D_b)")):
+        out[f"{label}_pooled_ratio"] = float(ratio[0, j])
+        out[f"{label}_pooled_ratio_ci95"] = np.percentile(ratio[1:, j], [2.5, 97.5]).tolist()
+    return out
+
+
+def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int,
+                                     opts: AnalysisOptions) -> list[float]:
+    """Std of each per-depth c_i over resamples of whole realizations."""
+    rng = np.random.default_rng(opts.seed)
+    unique = np.unique(seeds)
+    rows_of = {s: np.nonzero(np.isin(points.run, np.nonzero(seeds == s)[0]))[0] for s in unique}
+    per_depth = []
+    for _ in range(opts.n_bootstrap):
+        idx = np.concatenate([rows_of[s] for s in rng.choice(unique, len(unique))])
+        per_depth.append([p["c"] for p in per_depth_fits(points.subset(idx), n_depths)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
+        return np.nanstd(np.array(per_depth, dtype=float).reshape(-1, n_depths), axis=0, ddof=1).tolist()

@@ -1,0 +1,111 @@
+"""The pipelines behind the command line, each one function: stages joined, nothing parsed, nothing drawn here.
+
+``reproduce``: beds -> drops (a sweep) -> analysis -> figures -> reports -> an impact GIF.
+``analyze_runs``: the same from recorded runs (no simulation).
+``check``: drops over impact speeds -> analysis -> the trend checks -> check.json.
+``sweep_groups``: one analysis per combination of a sweep's axes -> groups.csv.
+``animate_drop``: one drop with frames recorded -> the GIF.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ..analysis import AnalysisError, AnalysisOptions, ForceLawResult, analyze
+from ..analysis.trends import Trend, check_trends
+from ..record import Run, atomic_write, nan_to_none
+from ..spec import Config
+from .sweep import SweepResult, SweepSpec, group_key, run_sweep
+
+
+def analyze_runs(runs: list[Run], out: str | Path,
+                 options: AnalysisOptions | None = None) -> tuple[ForceLawResult, dict[str, Path]]:
+    """Analysis, figures, forcelaw.json and summary.md in ``out``; returns the result and the output paths.
+
+    Raises AnalysisError when the runs at rest cannot carry the analysis.
+    """
+    from ..output.figures import all_figures
+    from ..output.report import bed_summary, excluded_runs, write_reports
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    usable = [r for r in runs if r.ok]
+    res = analyze(usable, options, bed=bed_summary(usable))
+    paths = write_reports(res, out, excluded_runs(runs))
+    for p in all_figures(res, out):
+        paths[p.name] = p
+    return res, paths
+
+
+def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, workers: int | None = None,
+              scheduler: str | None = None, cache_dir=None, progress=None, options: AnalysisOptions | None = None,
+              gif: bool = True, use_cache: bool = True) -> tuple[SweepResult, ForceLawResult, dict[str, Path]]:
+    """Beds, drops over impact speeds (``spec``: 2 seeds x 10 speeds by default), analysis, figures,
+    reports and a GIF of a mid-range impact in ``out``.
+
+    use_cache=False settles every bed afresh and stores none, the GIF's included.
+    """
+    spec = spec or SweepSpec(seeds=(1, 2), speeds=10)
+    sweep = run_sweep(base, spec, out, workers=workers, scheduler=scheduler, cache_dir=cache_dir, progress=progress,
+                      use_cache=use_cache)
+    res, paths = analyze_runs(sweep.runs, out, options)
+    paths["runs.csv"] = Path(out) / "runs.csv"
+    if gif:
+        mid = spec.configs(base)[(len(spec.heights) or spec.speeds) // 2]  # the first bed's middle height
+        paths["impact.gif"] = impact_gif(mid, Path(out) / "impact.gif", cache_dir, progress, use_cache)
+    return sweep, res, paths
+
+
+def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptions | None = None,
+          **run_options) -> tuple[SweepResult, list[Trend]]:
+    """The drops of ``spec`` on ``base`` (reused where ``out`` has them), their analysis and the trend checks.
+
+    check.json in ``out`` holds the table. When the analysis is impossible the list holds one failed
+    "analysis" trend that says why. run_options: those of :func:`bed2d.execution.sweep.run_drops`.
+    """
+    sweep = run_sweep(base, spec, out, **run_options)
+    n_runs = sweep.computed + sweep.reused
+    try:
+        res = analyze([r for r in sweep.runs if r.ok], options)
+        trends = check_trends(res, n_runs=n_runs, failed=len(sweep.failed))
+    except AnalysisError as exc:
+        trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
+                        "at least 3 drops at rest reaching 2 fixed depths")]
+    with atomic_write(Path(out) / "check.json") as fh:
+        json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
+    return sweep, trends
+
+
+def sweep_groups(spec: SweepSpec, sweep: SweepResult, out: str | Path,
+                 options: AnalysisOptions | None = None) -> Path:
+    """groups.csv in ``out``: d1 and k/m (68 % intervals) for each combination of the sweep's axes."""
+    from ..output.report import write_groups
+    groups: dict[tuple, list[Run]] = {}
+    for run in sweep.runs:
+        groups.setdefault(group_key(run.config, spec), []).append(run)
+    rows = []
+    for key, runs in groups.items():
+        ok = [r for r in runs if r.ok]
+        try:
+            res = analyze(ok, options)
+        except AnalysisError as exc:
+            res = exc
+        rows.append((key, len(runs), len(ok), res))
+    return write_groups(Path(out) / "groups.csv", list(spec.axes), rows)
+
+
+def animate_drop(bed, cfg: Config, path: str | Path, interval: float | None = None, options=None, progress=None):
+    """Drop with frames recorded every ``interval`` seconds and render them; returns (run, gif info)."""
+    from ..output.animation import DEFAULT_FRAME_INTERVAL, render_gif
+    from ..sim.drop import record_frames
+    run, frames = record_frames(bed, cfg, interval or DEFAULT_FRAME_INTERVAL, progress=progress)
+    s = run.summary
+    return run, render_gif(frames, path, s.stop_time, s.final_depth, options)
+
+
+def impact_gif(cfg: Config, path: Path, cache_dir=None, progress=None, use_cache: bool = True) -> Path:
+    """An animated GIF of the drop ``cfg`` (its bed from the cache unless use_cache is False)."""
+    from ..sim.cache import get_bed
+    bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir, use_cache=use_cache, progress=progress)
+    animate_drop(bed, cfg, path, progress=progress)
+    return path
