@@ -6,8 +6,6 @@ so a bad value fails at once with a one-line :class:`ConfigError` that names
 the field, the value and the rule.
 
 >>> cfg = Config()
->>> cfg.projectile.diameter
-0.016
 >>> with_overrides(cfg, ["projectile.diameter=0.02"]).projectile.diameter
 0.02
 >>> with_overrides(cfg, ["bed.friction=-1"])

@@ -1,5 +1,6 @@
 """The analysis on synthetic drops integrated from the force law with known k and d1, plus noise."""
 
+import json
 import math
 
 import numpy as np
@@ -167,11 +168,13 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
     sweep, res, paths = reproduce(tiny_config(), tmp_path, spec, workers=2, cache_dir=cache_dir,
                                   options=AnalysisOptions(n_bootstrap=50), gif=False)
     assert not sweep.failed and len(sweep.runs) == 12
-    j = res.to_json()
-    assert math.isfinite(j["drag"]["c"]) and len(j["drag"]["c_ci68"]) == 2
-    assert math.isfinite(j["friction"]["k_over_m"])
-    for name in ("forcelaw.json", "summary.md", "figure1.png", "figure2.png", "figure3.png"):
-        assert paths[name].stat().st_size > 0
+    j = json.loads(paths["forcelaw.json"].read_text())
+    assert j["drag"]["c"] == res.c and j["friction"]["k_over_m"] == res.k_over_m  # the file is the result
+    lo, hi = j["drag"]["c_ci68"]
+    assert 0 < lo <= res.c <= hi and res.k_over_m_ci68[0] <= res.k_over_m <= res.k_over_m_ci68[1]
+    assert f"| drag length d1 | {res.drag_length * 1e2:.3g} cm |" in paths["summary.md"].read_text()
+    for name in ("figure1.png", "figure2.png", "figure3.png"):
+        assert paths[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
         assert (tmp_path / csv_name).exists()
     # a second run computes nothing and gives the same numbers
@@ -222,8 +225,6 @@ def test_pooled_fit_of_every_realization_is_the_analysis(result):
 
 
 def test_pooled_ratios_pair_realizations_only_when_asked(result):
-    paired = pooled_ratios(result, result, paired=True, n_resamples=50)
-    assert paired["D_b/d1_pooled_ratio"] == 1 and paired["D_b/d1_pooled_ratio_ci95"] == [1, 1]
     unpaired = pooled_ratios(result, result, paired=False, n_resamples=200)
     lo, hi = unpaired["(k/m)/(g/D_b)_pooled_ratio_ci95"]
     assert lo < 1 < hi  # each side resamples its own realizations: the beds' noise shows

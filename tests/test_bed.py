@@ -81,3 +81,13 @@ def test_shared_beds_carry_the_same_grains_under_another_solver(tmp_path, tiny, 
 def test_shared_beds_never_go_into_the_bed_cache_itself(tiny, cache_dir):
     with pytest.raises(ValueError, match="into = .*must not be the bed cache itself"):
         share_beds([tiny.replace(solver={"iterations": 30})], tiny.solver, cache_dir, cache_dir=cache_dir)
+
+
+def test_expected_grains_is_what_a_bed_pours(tiny, tiny_bed):
+    from bed2d.spec import Config
+    from bed2d.sim.bed import pour_diameters
+    from bed2d.sim.geometry import expected_grains
+    assert abs(expected_grains(tiny.bed) / tiny_bed.n_grains - 1) < 0.02
+    for bed in (Config().bed, Config().bed.__class__(size_distribution="bidisperse", large_fraction=0.3)):
+        poured = len(pour_diameters(bed, np.random.default_rng(bed.seed)))
+        assert abs(expected_grains(bed) / poured - 1) < 0.02, (bed.size_distribution, expected_grains(bed), poured)

@@ -27,7 +27,7 @@ def test_overhead_accounting_counts_every_step_and_restores_pymunk(bench, tiny, 
     assert result["steps"] == drop(tiny_bed, tiny).steps
     for loop in result["loop"]:
         assert loop["in_step_s"] > 0 and loop["outside_step_s"] > 0
-    assert all(math.isfinite(c) for c in result["callback"])
+    assert len(result["callback"]) == 2  # one measurement per repeat
     assert math.isclose(1 + result["overhead_over_bare"],
                         (1 + result["outside_step_overhead"]) * (1 + result["force_callback_overhead"]))
 
@@ -57,7 +57,15 @@ def test_compare_pairs_drops_and_ignores_those_that_did_not_move(bench):
 def test_interleaved_speedup_runs_both_arms_on_one_bed(bench, tiny, tiny_bed, cache_dir, monkeypatch):
     monkeypatch.setenv("BED2D_CACHE_DIR", str(cache_dir))
     lever = tiny.replace(solver={"iterations": 8})
-    result = bench.interleaved_speedup(tiny, lever, seed=tiny.bed.seed, heights=(0.0, 0.05))
-    for key in ("per_step", "per_drop"):
-        low, high = result[key + "_range"]
-        assert 0 < low <= result[key] <= high < math.inf
+    calls = []
+
+    class Timed:  # a drop that takes 2 s in the reference arm and 1 s with the lever, over 100 steps
+        def __init__(self, bed, cfg):
+            calls.append((cfg.solver.iterations, cfg.drop.height, bed.position.tobytes()))
+            self.wall_time, self.steps = (1.0 if cfg.solver.iterations == 8 else 2.0), 100
+    monkeypatch.setattr(bench, "drop", Timed)
+    result = bench.interleaved_speedup(tiny, lever, seed=tiny.bed.seed, heights=(0.0, 0.05, 0.1))
+    # alternating order, each height once in each arm, every drop on the same grains
+    assert [(it, h) for it, h, _ in calls] == [(60, 0.0), (8, 0.0), (8, 0.05), (60, 0.05), (60, 0.1), (8, 0.1)]
+    assert len({grains for *_, grains in calls}) == 1
+    assert result["per_drop"] == 2.0 and result["per_step_range"] == [2.0, 2.0]

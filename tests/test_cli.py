@@ -1,4 +1,5 @@
 import json
+import math
 import subprocess
 import sys
 import tomllib
@@ -27,8 +28,11 @@ def test_bad_setting_exits_2_with_one_line(setting, capsys):
     assert main(["config", "--set", setting]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("bed2d: error: ") and "\n" not in err
-    field = setting.split("=")[0]
-    assert field.split(".")[0] in err
+    key = setting.split("=")[0]
+    section = key.split(".")[0]
+    # the whole field, or the section where the section itself is unknown, or the item that is malformed
+    named = key if section in Config().to_dict() else (section if "." in key else setting)
+    assert named in err, err
 
 
 def test_config_prints_complete_toml(capsys):
@@ -83,15 +87,33 @@ def _numeric_fields():
                 yield f"{section}.{name}"
 
 
+# values a field's own rule allows but another field's rule then refuses (Config.__post_init__)
+REFUSED_WITH_THE_DEFAULTS = {("bed.friction", "0"), ("projectile.x_offset", "-1")}
+
+
+def _field_rule_allows(field: str, raw: str) -> bool:
+    """What the field's documented rule says of the value, read from its metadata, not from the CLI."""
+    import dataclasses
+    section, name = field.split(".")
+    meta = next(f.metadata for f in dataclasses.fields(type(getattr(Config(), section))) if f.name == name)
+    value = {"0": 0.0, "-1": -1.0, "nan": math.nan, "inf": math.inf}.get(raw)
+    if value is None or not math.isfinite(value):
+        return False
+    return (meta["kind"] is not int or value.is_integer()) and meta["check"](value)
+
+
 @pytest.mark.parametrize("field", list(_numeric_fields()))
 @pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "'abc'"])
 def test_every_field_runs_or_exits_2_naming_it(field, value, capsys):
     code = main(["config", "--set", f"{field}={value}"])
-    err = capsys.readouterr().err.strip()
-    assert code in (0, 2)
+    out, err = capsys.readouterr()
+    expected = 0 if _field_rule_allows(field, value) and (field, value) not in REFUSED_WITH_THE_DEFAULTS else 2
+    assert code == expected, (code, err)
     if code == 2:
-        assert err.startswith("bed2d: error: ") and "\n" not in err
+        assert err.strip().startswith("bed2d: error: ") and err.strip().count("\n") == 0
         assert field in err, err
+    else:
+        assert f"{field.split('.')[1]} = " in out and not err
 
 
 def test_huge_bed_needs_force(capsys):

@@ -160,17 +160,20 @@ def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
     body = add_projectile(space, tiny.bed, tiny.projectile, (0.005, 0.05), (0.0, 0.0))
     freezer = FarGrainFreezer(grains, body, reach=0.02, slow=1.0)
     reader = BodyReader(space, grains)
+    masses = [(g.mass, g.moment) for g in grains]  # before freezing, as add_grains made them
     freezer.update(reader.read(), depth=0.0)
     far = np.hypot(tiny_bed.position[:, 0] - 0.005, tiny_bed.position[:, 1] - 0.05) > 0.02
     assert freezer.n_frozen == far.sum() > 0
     assert all((g.body_type == pymunk.Body.KINEMATIC) == f for g, f in zip(grains, far))
-    masses = [g.mass for g in grains]
     body.position = (tiny.bed.width - 0.005, 0.05)  # the projectile moves away: the other side thaws
     freezer.update(reader.read(), depth=0.0)
-    for g, f, m in zip(grains, freezer.frozen, masses):
+    thawed = 0
+    for g, f, was, m in zip(grains, freezer.frozen, far, masses):
         assert (g.body_type == pymunk.Body.KINEMATIC) == f
-        if not f:
-            assert g.mass > 0 and g.moment > 0
+        if was and not f:  # frozen, then thawed: its own mass and moment back
+            assert (g.mass, g.moment) == m
+            thawed += 1
+    assert thawed > 0
     space.step(tiny.solver.dt)
     assert all(np.isfinite(g.position.x) for g in grains)
 
@@ -179,4 +182,10 @@ def test_drop_with_frozen_far_grains_is_deterministic(tiny_bed, tiny):
     cfg = tiny.replace(drop={"height": 0.1, "freeze_beyond": 0.5})
     a, b = drop(tiny_bed, cfg), drop(tiny_bed, cfg)
     assert a.ok and np.array_equal(a.trajectory.z, b.trajectory.z)
-    assert a.summary.final_depth > 0
+    assert a.frozen_grains > tiny_bed.n_grains / 4  # the lever acts in a real drop, and run.json says so
+    # a reach beyond the box freezes nothing and leaves the drop exactly as it is without the lever
+    # (how far freezing moves the final depth is a benchmark on the default bed, bench.py --levers:
+    # on this 5-D_b box it moves it by 4-29 % even at 2 D_b)
+    far = drop(tiny_bed, cfg.replace(drop={"freeze_beyond": 10.0}))
+    assert far.frozen_grains == 0
+    assert np.array_equal(far.trajectory.z, drop(tiny_bed, cfg.replace(drop={"freeze_beyond": 0.0})).trajectory.z)

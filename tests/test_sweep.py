@@ -197,7 +197,8 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
     assert 3 <= len(done_before) < 8, "the sweep must be killed mid-run for this test to mean anything"
     for key in done_before:
         Run.load(out / RUNS_DIR / key)  # every finished run is complete and readable
-    assert len(read_table(out / "runs.csv")) >= 0  # the table parses
+    before = read_table(out / "runs.csv")  # rewritten after every drop: it lists exactly the finished ones
+    assert {r["key"] for r in before} == done_before and all(r["status"] == "ok" for r in before)
 
     assert subprocess.run(cmd, timeout=300).returncode == 0
     keys = [row["key"] for row in read_table(out / "runs.csv")]
@@ -218,6 +219,11 @@ def test_a_sweep_over_the_iteration_count_shares_one_bed(tmp_path, cache_dir):
     res = run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
     assert res.computed == 2 and not res.failed, res.failed
     assert sorted(r.config.solver.iterations for r in res.runs) == [10, 20]
+    # the very same settled bed under both: one cache entry, the same settling record
+    a, b = res.runs
+    assert a.bed_stats == b.bed_stats and a.bed_stats["settle_wall_time"] > 0
+    from bed2d.sim.cache import cache_path
+    assert cache_path(a.config.bed, a.config.solver, cache_dir) == cache_path(b.config.bed, b.config.solver, cache_dir)
 
 
 def test_atomic_write_makes_its_folder_and_leaves_nothing_on_error(tmp_path):
@@ -229,3 +235,27 @@ def test_atomic_write_makes_its_folder_and_leaves_nothing_on_error(tmp_path):
         fh.write("b\n")
         raise RuntimeError("crash mid-write")
     assert path.read_text() == "a\n" and sorted(p.name for p in path.parent.iterdir()) == ["table.csv"]
+
+
+def test_drops_of_another_bed2d_or_pymunk_version_are_computed_again(tmp_path, cache_dir, monkeypatch):
+    import bed2d.execution.sweep as sweep
+    configs = SPEC.configs(tiny_config())[:2]
+    first = run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir)
+    assert first.computed == 2
+    assert run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir).reused == 2
+    for other in ({"bed2d": "0.0.1", "pymunk": sweep.versions()["pymunk"]},
+                  {"bed2d": sweep.versions()["bed2d"], "pymunk": "6.0.0"}):
+        monkeypatch.setattr(sweep, "physics_versions", lambda other=other: other)
+        again = run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir)
+        assert (again.computed, again.reused) == (2, 0), other
+        assert {run_key(c) for c in configs} == {p.name for p in (tmp_path / RUNS_DIR).iterdir()} & {
+            run_key(c) for c in configs}
+
+
+def test_a_corrupt_bed_cache_entry_warns_on_the_sweep_path(tmp_path):
+    from bed2d.sim.cache import cache_path
+    cfg = tiny_config()
+    cache_path(cfg.bed, cfg.solver, tmp_path).write_bytes(b"garbage")
+    with pytest.warns(UserWarning, match="bed cache entry .* is unreadable .*; rebuilding it"):
+        res = run_drops([cfg.replace(drop={"height": 0.05})], tmp_path / "out", workers=1, cache_dir=tmp_path)
+    assert res.computed == 1 and not res.failed

@@ -7,6 +7,7 @@ exactly as a user's CI would.
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -23,16 +24,9 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 # tried). They still run on every CI run; strict: the day one of them passes, the suite fails
 # until this list and docs/validation.md are updated.
 NOT_SHOWN_IN_2D = {
-    "(c)": "single fixed depths scatter beyond the rule on these 48 drops: D_b/d1 0.41, 0.53, 0.16, 1.03 "
-           "at 0.5-1.25 D_b against 0.46 jointly (1.25 D_b is 2.8 errors high, beyond the 2.50 that keep "
-           "false alarms at 5 % over 4 depths; chi^2 about one value 15.1/3), though there is no drift "
-           "(deep/shallow half 1.26, 95 % interval 0.70-2.48); on 256 drops the coefficient is flat from "
-           "0.5 to 1.5 D_b but for a band near 1.25 D_b, in a pattern common to all beds that moves with the "
-           "iteration count, not with dt, and is gone in a box twice as wide or deep; (c) passes on 4 of 5 "
-           "sets of 48 drops, and these seeds pass it "
-           "with the tree broadphase or jittered speeds only; on synthetic sets where the law holds "
-           "exactly it fails 6 %; on all 256 drops it fails in the default box and in the boxes twice as "
-           "wide and twice as deep, each at another depth (docs/validation.md 1d-1j)",
+    "(c)": "single fixed depths scatter about the joint v^2 coefficient beyond the check's errors on "
+           "bed2d check's default set; the per-depth numbers and what was tried are in docs/validation.md, "
+           "'One d1 at every depth', and the chance of a false alarm in docs/statistics.md",
 }
 
 
@@ -111,8 +105,15 @@ def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "--heights", "6", "--quiet",
                  "--bootstrap", "50", "--cache-dir", str(cache_dir)])
     out = capsys.readouterr().out
-    assert code == 1 and "FAIL" in out and "(a) " in out and "of 7 passed" in out
-    assert json.loads((tmp_path / "o" / "check.json").read_text())[0]["label"] == "runs"
+    table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
+    assert list(table) == LABELS
+    # every drop rests and friction still rises with depth; a 3-grain projectile is no continuum:
+    # its final depth is far from linear in v0 (R^2 about 0.7)
+    assert table["runs"]["passed"] and table["(d)"]["passed"] and not table["(f)"]["passed"], table
+    n_pass = sum(t["passed"] for t in table.values())
+    assert code == 1 and f"{n_pass} of 7 passed; {7 - n_pass} FAILED" in out
+    for label, t in table.items():
+        assert re.search(rf"^{re.escape(label)} .*{'PASS' if t['passed'] else 'FAIL'}", out, re.M), label
 
 
 def load_experiment(name: str):

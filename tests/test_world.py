@@ -32,3 +32,16 @@ def test_effective_friction_of_each_contact(mu, mu_wall, mu_proj):
     assert math.isclose(seen["projectile"][0], mu_proj)
     for kind in seen:
         assert math.isclose(seen[kind][1], 0.25)
+
+
+def test_projectile_wall_contact_mixes_to_the_stated_product():
+    # pymunk multiplies the shapes' values: mu_proj * mu_wall / mu, as BedSpec's docstring says
+    cfg = Config().replace(bed={"friction": 0.5, "wall_friction": 0.3}, projectile={"friction": 0.8})
+    space = make_space(cfg.bed, cfg.solver)
+    r = cfg.projectile.diameter / 2
+    proj = add_projectile(space, cfg.bed, cfg.projectile, (0.05, 0.99 * r), (0, 0))  # resting on the floor
+    space.step(cfg.solver.dt)
+    arbiters = []
+    proj.each_arbiter(arbiters.append)
+    assert len(arbiters) == 1
+    assert math.isclose(arbiters[0].friction, 0.8 * 0.3 / 0.5)

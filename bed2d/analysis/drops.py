@@ -1,7 +1,9 @@
 """What the analysis reads: its options, and the few arrays and numbers it needs of each drop.
 
->>> AnalysisOptions().depths_in_diameters
-(0.5, 0.75, 1.0, 1.25)
+>>> AnalysisOptions(depths_in_diameters=(0.5,))
+Traceback (most recent call last):
+...
+bed2d.spec.ConfigError: analysis.depths_in_diameters = [0.5]: need at least 2 depths in [0, 10] (units of D_b)
 """
 
 from __future__ import annotations

@@ -125,6 +125,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
 
     step_contact = None
     rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
+    most_frozen = 0
     status = "time_limit"
     for writer in writers:
         if hasattr(writer, "start"):
@@ -150,6 +151,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
         reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
         if freezer is not None and n % CHECK_EVERY == 0 and not reason:
             freezer.update(checker.last_state, depth=surface - (pos.y - radius))
+            most_frozen = max(most_frozen, freezer.n_frozen)
         if reason:
             status = f"failed: {reason}"
             break
@@ -169,7 +171,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
                       status=status)
     wall = time.perf_counter() - wall_start
-    return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n)
+    return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
+               frozen_grains=most_frozen)
 
 
 class FailureCheck:
