@@ -20,7 +20,7 @@ demo: venv
 
 test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --cov=bed2d --cov-report=term:skip-covered
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'

@@ -178,7 +178,7 @@ class DropSpec(_Spec):
     freeze_beyond: float = _spec_field(0.0, _non_negative(
         "D_b", "speed lever, off at 0: grains slower than rest_speed and farther than this many projectile "
         "diameters plus the penetration depth from the projectile are held still (made kinematic); "
-        "5 keeps final depths within 2 % (README, Performance)"))
+        "5 moves the default's final depths by under 2 % (benchmarks/bench.py --levers)"))
 
 
 @dataclass(frozen=True)
@@ -189,8 +189,8 @@ class SolverSpec(_Spec):
     dt: float = _spec_field(1e-4, _positive("s", "time step"))
     iterations: int = _spec_field(60, _positive(
         "", "solver iterations per step of the drop; with fewer the drag at 0.5-1.25 D_b falls with depth, "
-        "an unconverged solver (docs/validation.md section 1c); a deeper bed needs more (twice the fill "
-        "depth: 120, section 3)", int))
+        "an unconverged solver; a deeper bed needs more (twice the fill depth: 120; docs/validation.md, "
+        "section 1)", int))
     settle_iterations: int = _spec_field(15, _positive(
         "", "solver iterations per step while the bed settles (a slow, quasi-static phase)", int))
     collision_slop: float = _spec_field(0.01, _fraction(
@@ -286,6 +286,23 @@ class Config:
                     line = f"{line:<32} # {doc}"
             out.append(line)
         return "\n".join(out) + "\n"
+
+
+def quick_config(**sections: Any) -> Config:
+    """A small configuration that settles in about a second: 4 mm grains in a 6 cm box, a 1.2 cm projectile.
+
+    For trying a script or a pipeline (``--quick``) and for tests. Its projectile is 3 grains across,
+    far too coarse for the continuum force law: its numbers are not results.
+
+    >>> quick_config(drop={"height": 0.05}).bed.width
+    0.06
+    """
+    base = Config().replace(
+        bed={"grain_diameter": 0.004, "width": 0.06, "fill_depth": 0.03, "max_settle_time": 1.5},
+        projectile={"diameter": 0.012},
+        drop={"max_time": 0.4},
+    )
+    return base.replace(**sections) if sections else base
 
 
 def did_you_mean(word: str, options) -> str:

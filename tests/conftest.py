@@ -2,17 +2,12 @@
 
 import pytest
 
-from bed2d.spec import Config
+from bed2d.spec import Config, quick_config
 
 
 def tiny_config(**sections) -> Config:
-    """A small, fast configuration: 4 mm grains in a 6 cm box, a 1.2 cm projectile."""
-    base = Config().replace(
-        bed={"grain_diameter": 0.004, "width": 0.06, "fill_depth": 0.03, "max_settle_time": 1.5},
-        projectile={"diameter": 0.012},
-        drop={"max_time": 0.4},
-    )
-    return base.replace(**sections) if sections else base
+    """A small, fast configuration: 4 mm grains in a 6 cm box, a 1.2 cm projectile (bed2d.spec.quick_config)."""
+    return quick_config(**sections)
 
 
 @pytest.fixture(scope="session")

@@ -32,7 +32,7 @@ class AnalysisOptions:
         first half diameter, before the disk's widest section is in the bed, is left
         out by default: there the impact transient dominates (at 0.25 D_b the v^2
         coefficient is 3-4 times the one below, and moves with the time step;
-        docs/validation.md, "Where the law holds").
+        docs/validation.md, section 2).
     band_in_diameters: half-width of each depth band / D_b (the paper: 0.1 cm = 0.04 D_b).
     acceleration: "kinematic" (dv/dt per step) or "contact" (contact force / m - g).
     min_runs_per_depth: a depth is fitted only if this many drops pass through it.

@@ -14,7 +14,6 @@ import pymunk
 import pymunk.batch
 
 from ..spec import G, BedSpec, ProjectileSpec, SolverSpec
-from .geometry import expected_grains
 
 WALL_HEIGHT_FACTOR = 4.0
 """Side walls reach this many fill depths up, so that no splash leaves the box."""
@@ -24,6 +23,18 @@ HASH_CELL_DIAMETERS = 2.0
 """Spatial-hash cell size, in mean grain diameters."""
 HASH_CELLS_PER_GRAIN = 10
 """Spatial-hash table size per grain (Chipmunk suggests about 10 times the number of shapes)."""
+
+
+def hash_table_size(bed: BedSpec) -> int:
+    """Spatial-hash table size: HASH_CELLS_PER_GRAIN per grain of a box filled at 0.7 grains per d^2.
+
+    That overcounts the grains by 1.39 times (:func:`bed2d.sim.geometry.expected_grains` counts them),
+    and is kept on purpose: the table's size sets the order in which pymunk finds contacts, so another
+    size changes every trajectory as chaos does (seed 3, h = 0.2 m: final depth 3.13 against 3.21 cm
+    with the exact count) and flips verdicts of ``bed2d check`` that rest on 48 drops. Every result
+    in docs/ was computed with this size.
+    """
+    return HASH_CELLS_PER_GRAIN * (int(bed.width * bed.fill_depth / (0.7 * bed.grain_diameter**2)) + 1)
 
 
 def grain_material(bed: BedSpec) -> tuple[float, float]:
@@ -47,7 +58,7 @@ def make_space(bed: BedSpec, solver: SolverSpec) -> pymunk.Space:
     space.collision_bias = math.exp(-1.0 / solver.overlap_relaxation_time)
     if solver.broadphase == "hash":
         # Far faster than the default bounding-box tree for many similar disks.
-        space.use_spatial_hash(HASH_CELL_DIAMETERS * bed.grain_diameter, HASH_CELLS_PER_GRAIN * expected_grains(bed))
+        space.use_spatial_hash(HASH_CELL_DIAMETERS * bed.grain_diameter, hash_table_size(bed))
     space.damping = 1.0  # no ad hoc damping: dissipation comes from friction and restitution alone
     top = WALL_HEIGHT_FACTOR * bed.fill_depth
     w = bed.width

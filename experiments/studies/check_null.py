@@ -19,7 +19,7 @@ say how). The drops then go through the same analysis and trend checks as
 holds exactly at the fixed depths and every failure of check (c) is a false
 alarm.
 --pattern default: c(z)/c follows the nine-depth profile that the default's
-256 centre-line drops measure (docs/validation.md 1d): how often one set of 48
+256 centre-line drops measure (docs/validation.md, section 1): how often one set of 48
 drops catches that pattern.
 
 The noise is on the recorded a only; z and v are the law's own. So the study
@@ -79,7 +79,7 @@ STEP_LAG1 = 0.59
 BED_SPREAD_K = 0.05
 BED_SPREAD_C = 0.08
 
-# c(z)/c at 0.5, 0.625, ..., 1.5 D_b: the default's 256 drops (docs/validation.md 1d) over their mean
+# c(z)/c at 0.5, 0.625, ..., 1.5 D_b: the default's 256 drops (docs/validation.md, section 1) over their mean
 DEFAULT_PROFILE_DEPTHS = np.arange(0.5, 1.5001, 0.125)
 DEFAULT_PROFILE = np.array([0.54, 0.41, 0.56, 0.45, 0.45, 0.46, 0.81, 0.40, 0.61])
 DEFAULT_PROFILE = DEFAULT_PROFILE / DEFAULT_PROFILE.mean()

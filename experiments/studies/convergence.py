@@ -6,7 +6,7 @@ One setting at a time is changed from the default configuration (time step,
 solver iterations, collision slop, container width, fill depth, grains per
 projectile diameter) and the same drops are run: seeds x impact speeds
 0..7 sqrt(g D_b). The bed twice as deep drops with 120 solver iterations, not
-60: a pile twice as deep needs them (docs/validation.md 3). For each setting
+60: a pile twice as deep needs them (docs/validation.md, section 1). For each setting
 it reports final depth at the fastest impact, stop time of the fast half,
 d1, k/m and the per-depth v^2 coefficients, and the change against the
 default. The error bars come from
@@ -22,11 +22,11 @@ Writes ``convergence.csv``, ``convergence.png`` and ``convergence.md`` (the
 verdict: which settings change the results by less than 5 %) in --out.
 Finished drops are kept, so running it again only adds what is missing.
 Takes about 50 minutes on 2 cores with the default arguments at the
-60-iteration default (stop 15: 6 minutes for the 24 beds, 41 for 269 drops;
-the deep arm's 120 iterations add about 5).
+60-iteration default (6 minutes for the 24 beds, 41 for 269 drops; the deep
+arm's 120 iterations add about 5).
 With 3 realizations per setting the d1 and k/m columns cannot resolve 5 %:
 the paired study on 32 realizations (experiments/studies/drop_solver.py,
-docs/validation.md 1d) is the evidence for the solver settings.
+docs/validation.md, section 10) is the evidence for the solver settings.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ VARIATIONS = (
     Variation("solver.collision_slop", (0.01, 0.005), "smaller"),
     Variation("bed.width", (0.128, 0.192, 0.256), "larger"),
     # twice as deep needs twice the drop iterations: at 60 its d1 and k/m are those of an unconverged solver
-    # (docs/validation.md 3: D_b/d1 1.37 times the default's at 60, 1.02 at 120)
+    # (docs/validation.md, section 1: D_b/d1 1.37 times the default's at 60, 1.02 at 120)
     Variation("bed.fill_depth", (0.072, 0.144), "larger", also=(("solver.iterations", 120),)),
     Variation("grains_per_diameter", (8, 12), "larger"),
 )

@@ -1,0 +1,77 @@
+"""The docs match the code: sizes, commands that parse, tolerances from the constants, no work history."""
+
+import re
+import shlex
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from bed2d.analysis import trends
+from bed2d.cli import build_parser
+
+ROOT = Path(__file__).parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def tracked_files():
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
+    if out.returncode != 0:
+        pytest.skip("not a git checkout")
+    return [ROOT / p for p in out.stdout.splitlines() if (ROOT / p).suffix in (".py", ".md", ".toml", "")]
+
+
+def test_readme_and_reports_stay_readable():
+    assert len(README.splitlines()) <= 350
+    validation = (ROOT / "docs" / "validation.md").read_text()
+    assert len(validation.splitlines()) <= 600
+    assert re.findall(r"^## .*", validation, re.M)[0] == "## Claims"  # opens with the claims table
+    for path in (ROOT / "bed2d").rglob("*.py"):
+        assert len(path.read_text().splitlines()) <= 450, path
+
+
+# numbered work steps and sessions; "stops 3.9 % shallower" and "stop time" are physics
+HISTORY = re.compile(r"\b(?:stop|round|session)s? \d+(?:-\d+)?\b(?!\s*(?:%|ms|s\b|T_c|cm|mm|D_b)|\.\d)"
+                     r"|/tmp/s\d+|\bearlier (?:round|session|stop)s?\b|whoever plan", re.I)
+
+
+def test_no_tracked_file_speaks_of_the_history_of_the_work():
+    found = []
+    for path in tracked_files():
+        if path.name == "test_docs.py" or not path.is_file():
+            continue
+        for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
+            if HISTORY.search(line):
+                found.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()[:100]}")
+    assert not found, "\n".join(found)
+
+
+def readme_commands():
+    for line in README.splitlines():
+        m = re.match(r"\s+(?:\$ )?(bed2d \S.*)", line)
+        if m:
+            yield m.group(1)
+
+
+@pytest.mark.parametrize("line", list(readme_commands()))
+def test_every_readme_command_parses(line):
+    command = re.sub(r"\[[^\]]*\]", "", line.split("  #")[0]).strip()  # drop comments and [optional] parts
+    command = command.replace("N | --scheduler", "2 --scheduler")
+    argv = shlex.split(command)[1:]
+    args = build_parser().parse_args(argv)  # exits 2 on an option that does not exist
+    assert args.command == argv[0]
+
+
+def test_readme_states_the_trend_rules_of_the_code():
+    rules = [f"max({trends.per_depth_sigmas(4):.2f} errors, {trends.PER_DEPTH_REL_TOL:.0%}".replace("%", " %"),
+             f"within {trends.DRIFT_TOL:.0%} of 1".replace("%", " %"),
+             f"spread by less than {trends.FAST_SPREAD_MAX:.0%}".replace("%", " %"),
+             f"more than {trends.JUMP_SLOPE_SIGMAS:g} standard errors above 0",
+             f"R^2 >= {trends.DEPTH_SPEED_R2_MIN}"]
+    for rule in rules:
+        assert rule in README, rule
+
+
+def test_readme_paths_exist():
+    for path in re.findall(r"(?:experiments|docs|benchmarks)/[\w/]+\.(?:py|md)", README):
+        assert (ROOT / path).exists(), path
