@@ -327,7 +327,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
     """Read a TOML file (missing sections and fields take defaults), then apply overrides.
 
     A ``[sweep]`` table is left alone here: it is what ``bed2d sweep`` varies
-    (:func:`bed2d.sweep.load_sweep`).
+    (:func:`bed2d.execution.sweep.load_sweep`).
     """
     cfg = Config()
     if path is not None:

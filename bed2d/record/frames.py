@@ -1,6 +1,6 @@
 """Frame data of an animation: grain positions and contact forces at a stated interval (numpy only).
 
-Recorded by :class:`bed2d.writers.FrameRecorder`, drawn by :mod:`bed2d.animation`.
+Recorded by :class:`bed2d.sim.writers.FrameRecorder`, drawn by :mod:`bed2d.output.animation`.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 A :class:`Bed` is plain data (arrays of radii, positions and velocities, plus
 its statistics), so it can be cached, sent to another process, and rebuilt into
-a pymunk space by :mod:`bed2d.world`.
+a pymunk space by :mod:`bed2d.sim.world`.
 """
 
 from __future__ import annotations

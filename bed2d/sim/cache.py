@@ -38,7 +38,7 @@ def default_cache_dir() -> Path:
 
 
 def cache_key(spec: BedSpec, solver: SolverSpec) -> str:
-    """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.bed.settling_fields`)."""
+    """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.sim.bed.settling_fields`)."""
     ident = {"bed": asdict(spec), "solver": settling_fields(solver), "pymunk": metadata.version("pymunk"),
              "format": CACHE_FORMAT}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()

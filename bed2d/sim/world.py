@@ -1,7 +1,7 @@
 """The pymunk world: container, grains, projectile, materials and solver settings.
 
-The only module besides :mod:`bed2d.bed` and :mod:`bed2d.drop` that imports
-pymunk. A space is always built from plain arrays (a :class:`bed2d.bed.Bed`),
+With :mod:`bed2d.sim.bed`, :mod:`bed2d.sim.drop` and :mod:`bed2d.sim.writers`, the only modules
+that import pymunk. A space is always built from plain arrays (a :class:`bed2d.sim.bed.Bed`),
 so a bed fresh from settling and one loaded from the cache give the same drop.
 """
 

@@ -18,7 +18,7 @@ ARBITER_FIELDS = (pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFie
 
 
 class FrameRecorder:
-    """Writer for :func:`bed2d.drop.drop` that records a frame every ``period`` steps."""
+    """Writer for :func:`bed2d.sim.drop.drop` that records a frame every ``period`` steps."""
 
     def __init__(self, interval: float, dt: float, bed, impact_speed: float):
         self.period = max(1, int(round(interval / dt)))

@@ -6,7 +6,7 @@
 The convergence study and the ensembles change a solver setting for the whole
 run, so each arm settles beds of its own and bed noise enters every
 comparison. Here every arm drops onto the beds the default solver settled
-(bed2d.cache.share_beds): the arms differ in the drop phase alone, and each
+(bed2d.sim.cache.share_beds): the arms differ in the drop phase alone, and each
 realization is compared with itself. The ratio of D_b/d1 and of k/m to the
 reference arm is taken of the fits pooled over all realizations (what a user's
 pooled analysis gets), with a 95 % interval from resampling whole realizations,
