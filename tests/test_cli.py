@@ -121,3 +121,9 @@ def test_huge_bed_needs_force(capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert "--force" in err and "grains" in err and err.count("\n") == 1
+
+
+def test_output_piped_into_a_reader_that_stops_early_is_no_traceback():
+    # `true` exits at once, before the interpreter has started: every write meets a closed pipe
+    proc = subprocess.run(f"{sys.executable} -m bed2d config | true", shell=True, capture_output=True, text=True)
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
