@@ -75,3 +75,11 @@ def test_readme_states_the_trend_rules_of_the_code():
 def test_readme_paths_exist():
     for path in re.findall(r"(?:experiments|docs|benchmarks)/[\w/]+\.(?:py|md)", README):
         assert (ROOT / path).exists(), path
+
+
+def test_the_readme_sweep_table_is_a_valid_sweep(tmp_path):
+    from bed2d.execution.sweep import load_sweep
+    (tmp_path / "sweep.toml").write_text(re.search(r"```toml\n(.*?)```", README, re.S).group(1))
+    cfg, spec = load_sweep(tmp_path / "sweep.toml")
+    # 3 seeds x 8 speeds x 2 impact points x 2 diameters x 2 frictions
+    assert len(spec.configs(cfg)) == 192 and spec.varied()[:2] == ["projectile.diameter", "bed.friction"]
