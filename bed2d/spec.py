@@ -20,6 +20,7 @@ import dataclasses
 import difflib
 import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -31,6 +32,28 @@ G = 9.81
 
 # pymunk's collision_bias is exp(-1/tau); below this tau it underflows to 0.
 MIN_OVERLAP_RELAXATION_TIME = 1.0 / 700.0
+
+AUTO = "auto"
+DROP_ITERATIONS_PER_LAYER = 60 / 36
+"""Solver iterations per grain layer of the pile that the drop needs: 60 converge the default's 36 layers
+(doubling them changes nothing), while a pile of 72 needs more than 60 (docs/validation.md, section 1)."""
+MIN_DROP_ITERATIONS = 60
+"""No bed gets fewer: that shallower piles converge with fewer is not shown."""
+
+
+def grain_layers(bed: "BedSpec") -> float:
+    """The pile's depth in mean grain diameters."""
+    return round(bed.fill_depth / bed.grain_diameter, 6)
+
+
+def drop_iterations_rule(bed: "BedSpec") -> int:
+    """Iterations per step of the drop for a pile ``grain_layers(bed)`` deep, in steps of 10.
+
+    >>> drop_iterations_rule(BedSpec()), drop_iterations_rule(BedSpec(fill_depth=0.144))
+    (60, 120)
+    """
+    tens = math.ceil(round(grain_layers(bed) * DROP_ITERATIONS_PER_LAYER / 10, 9))
+    return max(MIN_DROP_ITERATIONS, 10 * tens)
 
 
 class ConfigError(ValueError):
@@ -70,12 +93,15 @@ class _Spec:
             value = getattr(self, f.name)
             name = f"{self.SECTION}.{f.name}"
             kind = meta.get("kind", float)
+            if meta.get("auto") and value == AUTO:
+                continue
             if kind is str:
                 if not isinstance(value, str) or not meta["check"](value):
                     raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{name} = {value!r}: must be a number")
+                raise ConfigError(f"{name} = {value!r}: must be {AUTO!r} or a number" if meta.get("auto")
+                                  else f"{name} = {value!r}: must be a number")
             if kind is int:
                 if not (math.isfinite(value) and float(value).is_integer()):
                     raise ConfigError(f"{name} = {value!r}: must be a whole number")
@@ -187,10 +213,11 @@ class SolverSpec(_Spec):
 
     SECTION = "solver"
     dt: float = _spec_field(1e-4, _positive("s", "time step"))
-    iterations: int = _spec_field(60, _positive(
-        "", "solver iterations per step of the drop; with fewer the drag at 0.5-1.25 D_b falls with depth, "
-        "an unconverged solver; a deeper bed needs more (twice the fill depth: 120; docs/validation.md, "
-        "section 1)", int))
+    iterations: int | str = _spec_field(AUTO, {**_positive(
+        "", "solver iterations per step of the drop: 'auto' follows the bed's depth in grain layers "
+        f"(5/3 a layer, at least {MIN_DROP_ITERATIONS}: 60 for the default's 36); "
+        "with fewer the drag falls with depth, an unconverged solver (docs/validation.md, section 1)", int),
+        "auto": True})
     settle_iterations: int = _spec_field(15, _positive(
         "", "solver iterations per step while the bed settles (a slow, quasi-static phase)", int))
     collision_slop: float = _spec_field(0.01, _fraction(
@@ -233,6 +260,16 @@ class Config:
             raise ConfigError(
                 f"solver.collision_slop = {self.solver.collision_slop!r}: must be below a quarter "
                 "of the smallest grain diameter")
+        rule = drop_iterations_rule(bed)
+        if self.solver.iterations != AUTO and self.solver.iterations < rule:
+            # one warning per process and message (the default filter), however many configs repeat it
+            warnings.warn(f"solver.iterations = {self.solver.iterations} is below the {rule} that a pile "
+                          f"{grain_layers(bed):g} grain layers deep needs (solver.iterations = 'auto' follows it)")
+
+    @property
+    def drop_iterations(self) -> int:
+        """The solver iterations per step the drop runs: solver.iterations, or the rule's for this bed."""
+        return drop_solver_iterations(self.solver, self.bed)
 
     def replace(self, **sections: Any) -> "Config":
         """A copy with some fields changed: ``cfg.replace(drop={"height": 0.2})``."""
@@ -286,6 +323,11 @@ class Config:
                     line = f"{line:<32} # {doc}"
             out.append(line)
         return "\n".join(out) + "\n"
+
+
+def drop_solver_iterations(solver: SolverSpec, bed: BedSpec) -> int:
+    """solver.iterations, with 'auto' resolved by :func:`drop_iterations_rule` for ``bed``."""
+    return drop_iterations_rule(bed) if solver.iterations == AUTO else int(solver.iterations)
 
 
 def quick_config(**sections: Any) -> Config:

@@ -59,7 +59,7 @@ def test_another_seed_is_another_bed(tiny, tiny_bed, cache_dir):
 
 def test_the_drop_phase_iterations_do_not_change_the_bed(tiny, tiny_bed, cache_dir):
     # settling runs with settle_iterations: the drop phase's count is not part of the bed's key
-    more = tiny.replace(solver={"iterations": 2 * tiny.solver.iterations})
+    more = tiny.replace(solver={"iterations": 2 * tiny.drop_iterations})
     assert cache_path(more.bed, more.solver, cache_dir) == cache_path(tiny.bed, tiny.solver, cache_dir)
     bed, source = get_bed(more.bed, more.solver, cache_dir=cache_dir)
     assert source == "cache" and bed.solver == more.solver

@@ -61,8 +61,8 @@ def test_interleaved_speedup_runs_both_arms_on_one_bed(bench, tiny, tiny_bed, ca
 
     class Timed:  # a drop that takes 2 s in the reference arm and 1 s with the lever, over 100 steps
         def __init__(self, bed, cfg):
-            calls.append((cfg.solver.iterations, cfg.drop.height, bed.position.tobytes()))
-            self.wall_time, self.steps = (1.0 if cfg.solver.iterations == 8 else 2.0), 100
+            calls.append((cfg.drop_iterations, cfg.drop.height, bed.position.tobytes()))
+            self.wall_time, self.steps = (1.0 if cfg.drop_iterations == 8 else 2.0), 100
     monkeypatch.setattr(bench, "drop", Timed)
     result = bench.interleaved_speedup(tiny, lever, seed=tiny.bed.seed, heights=(0.0, 0.05, 0.1))
     # alternating order, each height once in each arm, every drop on the same grains

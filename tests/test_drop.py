@@ -189,3 +189,21 @@ def test_drop_with_frozen_far_grains_is_deterministic(tiny_bed, tiny):
     far = drop(tiny_bed, cfg.replace(drop={"freeze_beyond": 10.0}))
     assert far.frozen_grains == 0
     assert np.array_equal(far.trajectory.z, drop(tiny_bed, cfg.replace(drop={"freeze_beyond": 0.0})).trajectory.z)
+
+
+def test_run_json_records_the_iterations_the_drop_ran(tiny_runs, tmp_path):
+    meta = json.loads(tiny_runs[0.05].save(tmp_path / "tiny").joinpath("run.json").read_text())
+    assert meta["config"]["solver"]["iterations"] == "auto" and meta["iterations"] == 60
+
+
+@pytest.mark.slow
+def test_a_pile_twice_as_deep_drops_with_twice_the_iterations(tmp_path):
+    from bed2d.sim.cache import get_bed
+    from bed2d.spec import Config
+    # 72 grain layers of 2 mm grains, as the default's 36 doubled, in a narrow box to keep it small
+    cfg = Config().replace(bed={"width": 0.024, "fill_depth": 0.144, "max_settle_time": 1.5},
+                           projectile={"diameter": 0.008}, drop={"height": 0.02, "max_time": 0.02})
+    bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=tmp_path)
+    run = drop(bed, cfg)
+    assert run.iterations == 2 * Config().drop_iterations == 120
+    assert json.loads(run.save(tmp_path / "run").joinpath("run.json").read_text())["iterations"] == 120

@@ -80,3 +80,22 @@ def test_bidisperse_mean_diameter():
     assert len(np.unique(d)) == 2
     assert math.isclose(d.mean(), spec.grain_diameter, rel_tol=0.01)
     assert math.isclose(d.max() / d.min(), 1.4)
+
+
+def test_drop_iterations_follow_the_bed_unless_given():
+    import warnings
+    from bed2d.spec import drop_iterations_rule, grain_layers
+    cfg = Config()
+    assert cfg.solver.iterations == "auto" and grain_layers(cfg.bed) == 36 and cfg.drop_iterations == 60
+    deep = cfg.replace(bed={"fill_depth": 2 * cfg.bed.fill_depth})
+    assert deep.drop_iterations == 2 * cfg.drop_iterations == 120
+    assert cfg.replace(bed={"fill_depth": 0.108}).drop_iterations == 90
+    assert drop_iterations_rule(cfg.bed.__class__(fill_depth=0.03)) == 60  # never fewer than 60
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert deep.replace(solver={"iterations": 150}).drop_iterations == 150  # at or above the rule: silent
+    with pytest.warns(UserWarning, match=r"solver.iterations = 60 is below the 120 that a pile 72 grain layers"):
+        assert deep.replace(solver={"iterations": 60}).drop_iterations == 60
+    assert with_overrides(cfg, ["solver.iterations=auto"]).solver.iterations == "auto"
+    with pytest.raises(ConfigError, match=r"solver.iterations = 'many': must be 'auto' or a number"):
+        with_overrides(cfg, ["solver.iterations='many'"])

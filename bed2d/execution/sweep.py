@@ -53,12 +53,13 @@ def physics_versions() -> dict[str, str]:
 
 
 def run_key(cfg: Config) -> str:
-    """Stable hash of a drop's full configuration and of the bed2d and pymunk versions that compute it.
+    """Stable hash of a drop's full configuration (with 'auto' settings resolved) and of the bed2d and
+    pymunk versions that compute it.
 
     A store written by another version is therefore not reused: its drops get other keys and are
     computed again (and the old ones left where they are).
     """
-    ident = {"config": cfg.to_dict(), "versions": physics_versions()}
+    ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": physics_versions()}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 

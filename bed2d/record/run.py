@@ -53,6 +53,7 @@ class Run:
     bed_stats: dict = field(default_factory=dict)
     wall_time: float = float("nan")
     steps: int = 0
+    iterations: int = 0     # solver iterations per step the drop ran (solver.iterations resolved)
     frozen_grains: int = 0  # most grains held still at once by drop.freeze_beyond (0 when off)
     versions: dict = field(default_factory=versions)
 
@@ -85,6 +86,7 @@ class Run:
             "versions": self.versions,
             "wall_time": self.wall_time,
             "steps": self.steps,
+            "iterations": self.iterations,
             "frozen_grains": self.frozen_grains,
         }
 
@@ -114,7 +116,7 @@ class Run:
                           status=meta["status"])
         return cls(config=cfg, trajectory=traj, bed_stats=meta.get("bed", {}),
                    wall_time=meta.get("wall_time") or float("nan"), steps=meta.get("steps", 0),
-                   frozen_grains=meta.get("frozen_grains", 0), versions=meta.get("versions", {}))
+                   iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0), versions=meta.get("versions", {}))
 
 
 def load_runs(folder: str | Path) -> list[Run]:

@@ -172,7 +172,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       status=status)
     wall = time.perf_counter() - wall_start
     return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
-               frozen_grains=most_frozen)
+               iterations=space.iterations, frozen_grains=most_frozen)
 
 
 class FailureCheck:
