@@ -212,3 +212,15 @@ def test_convergence_only_picks_fields_and_values_and_pairs_shared_beds():
     assert fill.label(0.144) == "fill_depth=0.144 (iterations=120)"
     assert [conv.ratio_verdict(*x) for x in ((0.97, 1.04), (0.9, 0.98), (0.9, 1.03))] == [
         "within 5 %", "changes", "not resolved"]
+
+
+def test_check_on_drops_that_cannot_carry_the_analysis_fails_with_its_reason(tmp_path, cache_dir, capsys):
+    from conftest import tiny_config
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_config().to_toml())
+    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "--heights", "3",
+                 "--quiet", "--cache-dir", str(cache_dir)])
+    out = capsys.readouterr().out
+    assert code == 1 and re.search(r"^analysis .*FAIL .*fewer than 2 fixed depths are reached", out, re.M), out
+    table = json.loads((tmp_path / "o" / "check.json").read_text())
+    assert [t["label"] for t in table] == ["analysis"] and not table[0]["passed"]
