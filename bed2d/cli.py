@@ -6,7 +6,6 @@ Bad input exits with status 2 and one line on stderr; a failed simulation with s
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import warnings
@@ -14,8 +13,9 @@ from pathlib import Path
 
 from .analysis import AnalysisOptions
 from .execution.sweep import CHECK_SET, SweepSpec
+from .output.console import format_bed, format_gif, format_run, headline, sweep_report
 from .record.frames import DEFAULT_FRAME_INTERVAL, DEFAULT_PLAYBACK
-from .spec import G, Config, ConfigError, load_config
+from .spec import Config, ConfigError, load_config
 
 EXIT_FAILED_RUN = 1
 EXIT_BAD_INPUT = 2
@@ -127,11 +127,6 @@ def check_gif_path(path: Path) -> Path:
     return path
 
 
-def _format_gif(path, info) -> str:
-    return (f"wrote {path}: {info['frames']} frames, {info['duration_s']:.1f} s, "
-            f"{info['slow_motion']:.0f}x slower than real time, {path.stat().st_size / 1e6:.2f} MB")
-
-
 def cmd_animate(args) -> int:
     cfg = config_from_args(args)
     path = check_gif_path(args.out)
@@ -140,7 +135,7 @@ def cmd_animate(args) -> int:
     bed, _ = _bed(args, cfg)
     run, info = animate_drop(bed, cfg, path, args.frame_interval, options, progress=_progress(args))
     print(format_run(run))
-    print(_format_gif(path, info))
+    print(format_gif(path, info))
     return 0 if run.ok or run.status == "time_limit" else EXIT_FAILED_RUN
 
 
@@ -190,15 +185,6 @@ def cmd_analyze(args) -> int:
     return 0
 
 
-def headline(res) -> str:
-    """d1 and k/m of an analysis, with their 68 % intervals, in one line."""
-    D, (d_lo, d_hi), (k_lo, k_hi) = res.diameter, res.d1_ci68, res.k_over_m_ci68
-    return (f"d1 = {res.drag_length * 1e2:.3g} cm (68 %: {d_lo * 1e2:.3g}-{d_hi * 1e2:.3g} cm), "
-            f"d1/D_b = {res.drag_length / D:.3g}; k/m = {res.k_over_m:.4g} s^-2 "
-            f"(68 %: {k_lo:.4g}-{k_hi:.4g}), (k/m)/(g/D_b) = {res.k_over_m * D / G:.3g}; "
-            f"from {len(res.drops)} drops")
-
-
 def _series_parser(sub, name: str, help: str, out_default: str, out_help: str, defaults: SweepSpec = SweepSpec()):
     """A command that drops at impact speeds 0..max_speed on a few beds, then analyses them."""
     p = sub.add_parser(name, help=help)
@@ -241,11 +227,6 @@ def _check_execution(args, configs) -> None:
         check_bed_size(cfg, args.force)
 
 
-def _sweep_report(sweep, seconds: float) -> str:
-    return (f"{sweep.computed + sweep.reused} drops ({sweep.computed} computed, {sweep.reused} reused, "
-            f"{len(sweep.failed)} failed) in {seconds:.0f} s on {sweep.backend}")
-
-
 def cmd_reproduce(args) -> int:
     import time
     from .analysis import AnalysisError
@@ -262,7 +243,7 @@ def cmd_reproduce(args) -> int:
     except AnalysisError as exc:
         print(f"bed2d: error: the drops in {out} cannot carry the analysis: {exc}", file=sys.stderr)
         return EXIT_FAILED_RUN
-    print(_sweep_report(sweep, time.perf_counter() - start))
+    print(sweep_report(sweep, time.perf_counter() - start))
     print(headline(res))
     _print_paths(paths)
     return EXIT_FAILED_RUN if sweep.failed else 0
@@ -295,7 +276,7 @@ def cmd_sweep(args) -> int:
     _check_execution(args, spec.configs(cfg))
     start = time.perf_counter()
     sweep = _run(run_sweep, cfg, spec, out, progress=_progress(args), **_run_options(args))
-    print(_sweep_report(sweep, time.perf_counter() - start))
+    print(sweep_report(sweep, time.perf_counter() - start))
     print(f"  runs.csv       {out / 'runs.csv'}")
     if not args.no_groups:
         print(f"  groups.csv     {sweep_groups(spec, sweep, out, options)}")
@@ -378,35 +359,6 @@ def cmd_bed(args) -> int:
     return 0
 
 
-def format_bed(stats: dict, source: str, cfg: Config) -> str:
-    d = cfg.bed.grain_diameter
-    lines = [f"bed ({source}):",
-             f"  grains             {stats['n_grains']}",
-             f"  area fraction      {stats['area_fraction']:.4f}  (bulk, away from walls and surface)",
-             f"  surface height     {stats['surface_height']:.5f} m  ({stats['surface_height'] / d:.1f} grain diameters)",
-             f"  surface roughness  {stats['surface_roughness']:.2e} m  ({stats['surface_roughness'] / d:.2f} grain diameters, std)",
-             f"  settling           {stats['settle_time']:.3f} s simulated, {stats['settle_wall_time']:.1f} s wall"
-             + ("" if stats["settled"] else "  (NOT settled: max_settle_time ran out)")]
-    if "load_wall_time" in stats:
-        lines.append(f"  loaded from cache  in {stats['load_wall_time']:.3f} s wall")
-    return "\n".join(lines)
-
-
-def format_run(run) -> str:
-    s = run.summary
-    dims = s.dimensionless()
-    d = run.config.projectile.diameter
-    return "\n".join([
-        f"drop h = {run.config.drop.height:g} m: {run.status}",
-        f"  impact speed      {s.impact_speed:.4f} m/s   (v0/sqrt(g D_b) = {dims['impact_speed/V_c']:.3f})",
-        f"  final depth       {s.final_depth:.5f} m    (d/D_b = {dims['final_depth/D_b']:.3f})",
-        f"  stop time         {s.stop_time:.4f} s     (t_stop/sqrt(D_b/g) = {dims['stop_time/T_c']:.3f})",
-        f"  accel. jump       {s.accel_jump:.3f} m/s^2  ({dims['accel_jump/g']:.3f} g)",
-        f"  peak deceleration {s.peak_decel:.2f} m/s^2  ({dims['peak_decel/g']:.2f} g)",
-        f"  D_b = {d:g} m, T_c = {math.sqrt(d / G) * 1e3:.1f} ms; {run.steps} steps in {run.wall_time:.1f} s wall",
-    ])
-
-
 def cmd_drop(args) -> int:
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
@@ -422,7 +374,7 @@ def cmd_drop(args) -> int:
     run.save(out)
     print(format_run(run))
     if args.gif:
-        print(_format_gif(args.gif, info))
+        print(format_gif(args.gif, info))
     print(f"wrote {out / 'trajectory.csv'} and {out / 'run.json'}")
     return 0 if run.ok or run.status == "time_limit" else EXIT_FAILED_RUN
 

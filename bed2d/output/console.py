@@ -1,0 +1,62 @@
+"""What the command line prints: one drop, one bed, a sweep's count, an analysis' headline, a GIF.
+
+Text only; the numbers come from the run, bed, sweep or result given.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..spec import G, Config
+
+
+def format_gif(path, info) -> str:
+    """What a written GIF holds, in one line."""
+    return (f"wrote {path}: {info['frames']} frames, {info['duration_s']:.1f} s, "
+            f"{info['slow_motion']:.0f}x slower than real time, {path.stat().st_size / 1e6:.2f} MB")
+
+
+def headline(res) -> str:
+    """d1 and k/m of an analysis, with their 68 % intervals, in one line."""
+    D, (d_lo, d_hi), (k_lo, k_hi) = res.diameter, res.d1_ci68, res.k_over_m_ci68
+    return (f"d1 = {res.drag_length * 1e2:.3g} cm (68 %: {d_lo * 1e2:.3g}-{d_hi * 1e2:.3g} cm), "
+            f"d1/D_b = {res.drag_length / D:.3g}; k/m = {res.k_over_m:.4g} s^-2 "
+            f"(68 %: {k_lo:.4g}-{k_hi:.4g}), (k/m)/(g/D_b) = {res.k_over_m * D / G:.3g}; "
+            f"from {len(res.drops)} drops")
+
+
+def sweep_report(sweep, seconds: float) -> str:
+    """How many drops a sweep computed, reused and lost, in how long and where, in one line."""
+    return (f"{sweep.computed + sweep.reused} drops ({sweep.computed} computed, {sweep.reused} reused, "
+            f"{len(sweep.failed)} failed) in {seconds:.0f} s on {sweep.backend}")
+
+
+def format_bed(stats: dict, source: str, cfg: Config) -> str:
+    """A bed's statistics (``bed.stats``), with lengths also in grain diameters."""
+    d = cfg.bed.grain_diameter
+    lines = [f"bed ({source}):",
+             f"  grains             {stats['n_grains']}",
+             f"  area fraction      {stats['area_fraction']:.4f}  (bulk, away from walls and surface)",
+             f"  surface height     {stats['surface_height']:.5f} m  ({stats['surface_height'] / d:.1f} grain diameters)",
+             f"  surface roughness  {stats['surface_roughness']:.2e} m  ({stats['surface_roughness'] / d:.2f} grain diameters, std)",
+             f"  settling           {stats['settle_time']:.3f} s simulated, {stats['settle_wall_time']:.1f} s wall"
+             + ("" if stats["settled"] else "  (NOT settled: max_settle_time ran out)")]
+    if "load_wall_time" in stats:
+        lines.append(f"  loaded from cache  in {stats['load_wall_time']:.3f} s wall")
+    return "\n".join(lines)
+
+
+def format_run(run) -> str:
+    """One drop's summary with its dimensionless forms."""
+    s = run.summary
+    dims = s.dimensionless()
+    d = run.config.projectile.diameter
+    return "\n".join([
+        f"drop h = {run.config.drop.height:g} m: {run.status}",
+        f"  impact speed      {s.impact_speed:.4f} m/s   (v0/sqrt(g D_b) = {dims['impact_speed/V_c']:.3f})",
+        f"  final depth       {s.final_depth:.5f} m    (d/D_b = {dims['final_depth/D_b']:.3f})",
+        f"  stop time         {s.stop_time:.4f} s     (t_stop/sqrt(D_b/g) = {dims['stop_time/T_c']:.3f})",
+        f"  accel. jump       {s.accel_jump:.3f} m/s^2  ({dims['accel_jump/g']:.3f} g)",
+        f"  peak deceleration {s.peak_decel:.2f} m/s^2  ({dims['peak_decel/g']:.2f} g)",
+        f"  D_b = {d:g} m, T_c = {math.sqrt(d / G) * 1e3:.1f} ms; {run.steps} steps in {run.wall_time:.1f} s wall",
+    ])
