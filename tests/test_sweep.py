@@ -169,6 +169,28 @@ def test_a_drop_that_raises_is_recorded_and_retried(tmp_path, cache_dir, monkeyp
     assert again.computed == 1 and not again.failed and not list((tmp_path / FAILED_DIR).iterdir())
 
 
+def test_one_worker_stores_each_drop_before_the_next_starts(tmp_path, cache_dir, monkeypatch):
+    """In process, as with a pool: an interrupt during the second drop keeps the first one on disk."""
+    import bed2d.sim.drop as drop_module
+    real, calls = drop_module.drop, []
+
+    def interrupted(bed, cfg, *a, **k):
+        calls.append(cfg.drop.height)
+        if len(calls) == 2:
+            assert len(list((tmp_path / RUNS_DIR).glob(f"*/{RUN_FILE}"))) == 1
+            raise KeyboardInterrupt
+        return real(bed, cfg, *a, **k)
+
+    monkeypatch.setattr(drop_module, "drop", interrupted)
+    spec = SweepSpec(seeds=(1,), heights=(0.0, 0.05, 0.1))
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir)
+    assert len(calls) == 2
+    assert [r["status"] for r in read_table(tmp_path / "runs.csv")] == ["ok"]
+    monkeypatch.setattr(drop_module, "drop", real)
+    assert run_sweep(tiny_config(), spec, tmp_path, workers=1, cache_dir=cache_dir).computed == 2
+
+
 def test_numerical_failure_exits_1_and_keeps_going(tmp_path, cache_dir, capsys):
     path = sweep_toml(tmp_path / "s.toml", "seeds = [1]\nheights = [0.0, 2.0]\n")
     args = ["sweep", "--config", str(path), "--out", str(tmp_path / "o"), "--quiet", "--no-groups",

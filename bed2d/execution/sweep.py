@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .executors import BackendError, default_workers, open_backend
+from .executors import BackendError, InlineExecutor, default_workers, open_backend
 from ..progress import Progress
 from ..record import RUN_FILE, Run, atomic_write, versions
 from ..spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
@@ -228,10 +228,9 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
             backend_name = backend.name
             beds = prepare_beds(list(todo.values()), backend, cache_dir, progress, use_cache)
             progress.start(f"drops ({backend.name})", total=len(todo), unit="drop")
-            futures = {backend.executor.submit(simulate, cfg, beds[_bed_id(cfg)]): key for key, cfg in todo.items()}
+            tasks = {key: (simulate, cfg, beds[_bed_id(cfg)]) for key, cfg in todo.items()}
             try:
-                for fut in as_completed(futures):
-                    key = futures[fut]
+                for key, fut in completed(backend.executor, tasks):
                     status = store.put(key, _result(fut))
                     if not (status == "ok" or status == "time_limit"):
                         failed.append((key, status))
@@ -247,6 +246,21 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
     runs = [Run.load(store.run_dir(k)) for k in store.by_key if store.finished(k)]
     return SweepResult(runs=runs, failed=failed, computed=len(todo), reused=len(store.by_key) - len(todo),
                        backend=backend_name)
+
+
+def completed(executor, tasks: dict):
+    """(key, future) for each task ``key: (fn, *args)``, in the order they finish.
+
+    An in-process executor runs a task when it is submitted, so its tasks are submitted one at a
+    time: each result is stored before the next task starts, as with a pool.
+    """
+    if isinstance(executor, InlineExecutor):
+        for key, (fn, *args) in tasks.items():
+            yield key, executor.submit(fn, *args)
+        return
+    futures = {executor.submit(fn, *args): key for key, (fn, *args) in tasks.items()}
+    for fut in as_completed(futures):
+        yield futures[fut], fut
 
 
 def _result(fut) -> Run | str:
@@ -288,10 +302,9 @@ def prepare_beds(configs: list[Config], backend, cache_dir, progress: Progress, 
             missing[bid] = c
     if missing:
         progress.start(f"settling {len(missing)} bed(s)", total=len(missing), unit="bed")
-        futures = {backend.executor.submit(build_bed, c.bed, c.solver): bid for bid, c in missing.items()}
-        for fut in as_completed(futures):
+        for bid, fut in completed(backend.executor, {b: (build_bed, c.bed, c.solver) for b, c in missing.items()}):
             bed = fut.result()
-            beds[futures[fut]] = bed
+            beds[bid] = bed
             try:
                 if use_cache:
                     save_bed(bed, cache_path(bed.spec, bed.solver, cache_dir))
