@@ -2,11 +2,15 @@
 
     python benchmarks/bench.py                 # drop overhead, frame recording, GIF
     python benchmarks/bench.py --reproduce     # also `bed2d reproduce` end to end, fresh and cached beds
-    python benchmarks/bench.py --scaling       # step cost against grain count (about 1k, 4k, 16k), exponent
+    python benchmarks/bench.py --scaling       # step cost against grain count (about 1k, 4k, 16k), exponent;
+                                               # cost per drop against the pile's depth in grain layers
     python benchmarks/bench.py --sweep         # drops per minute with 1 and 2 workers, Dask against the pool
     python benchmarks/bench.py --levers        # hash vs tree broadphase; freezing far grains: speed and physics
     python benchmarks/bench.py --wide          # freezing far grains in a box twice as wide: speed and physics
     python benchmarks/bench.py --solver        # 30 iterations, dt = 2e-4 s in the drop phase: speed and physics
+    python benchmarks/bench.py --threads       # pymunk's threaded solver on 2 threads: speed and determinism
+    python benchmarks/bench.py --memory        # peak RSS of settling and of a drop at about 1k, 4k, 16k, 64k grains;
+                                               # RSS over a 100-drop sweep in one worker
 
 Writes benchmarks/results/bench.json and prints a table.
 """
@@ -190,6 +194,79 @@ def scaling(bed, cfg, factors=(0.42, 1.7, 6.8)) -> dict:
             "note": "beds of other sizes are the settled default bed tiled side by side (or cut), same fill depth"}
 
 
+DEPTH_FILLS = (0.036, 0.072, 0.108, 0.144)
+"""Fill depths of the depth-scaling benchmark [m]: 18, 36, 54 and 72 grain layers of the default grains."""
+
+
+def depth_scaling(cfg, fills=DEPTH_FILLS) -> dict:
+    """Cost of a whole drop (h = 0.2 m, to rest, seed 1) against the pile's depth in grain layers, with
+    the iterations the 'auto' rule gives each pile: the full cost law, grain count and iterations
+    together. Exponents are fitted from the default's depth on, where the rule is linear."""
+    from bed2d.spec import grain_layers
+    rows = []
+    for fill in fills:
+        c = cfg.replace(bed={"fill_depth": fill})
+        bed, _ = get_bed(c.bed, c.solver)
+        run = drop(bed, c)
+        rows.append({"fill_depth_m": fill, "layers": grain_layers(c.bed), "grains": bed.n_grains,
+                     "iterations": run.iterations, "steps": run.steps, "drop_s": run.wall_time,
+                     "ms_per_step": 1e3 * run.wall_time / run.steps,
+                     "ms_per_step_per_iteration": 1e3 * run.wall_time / run.steps / run.iterations})
+    deep = [r for r in rows if r["layers"] >= grain_layers(cfg.bed) - 1e-9]
+    fit = lambda key: float(np.polyfit(np.log([r["layers"] for r in deep]), np.log([r[key] for r in deep]), 1)[0])
+    return {"rows": rows, "drop_cost_exponent_in_layers": fit("drop_s"),
+            "step_cost_exponent_in_layers": fit("ms_per_step"),
+            "note": "default box width and grains; seed 1; the layers' exponent of the cost per drop holds the "
+                    "grain count's (N ~ layers) and the iteration rule's (iterations ~ layers)"}
+
+
+class _ThreadedSpaces:
+    """Within this context every space bed2d builds is pymunk's threaded one with ``threads`` threads."""
+
+    def __init__(self, threads: int):
+        import bed2d.sim.world as world
+        self.world, self.plain, self.threads = world, world.pymunk.Space, threads
+
+    def __enter__(self):
+        plain, threads = self.plain, self.threads
+
+        class Threaded(plain):
+            def __init__(self, threaded: bool = False):
+                super().__init__(threaded=True)
+                self.threads = threads
+
+        self.world.pymunk.Space = Threaded
+
+    def __exit__(self, *exc):
+        self.world.pymunk.Space = self.plain
+
+
+def threaded_solver(cfg, heights=(0.05, 0.2, 0.39), threads: int = 2) -> dict:
+    """pymunk's threaded solver (Space(threaded=True), space.threads = 2) against the plain one on one
+    bed, interleaved: speed-up per step, and whether two threaded drops from the same state agree."""
+    bed, _ = get_bed(cfg.bed, cfg.solver)
+    per_step, depth_change, repeat_differs = [], [], []
+    for i, h in enumerate(heights):
+        c = cfg.replace(drop={"height": h})
+        runs = {}
+        for arm in ("plain", "threaded") if i % 2 == 0 else ("threaded", "plain"):
+            if arm == "plain":
+                runs[arm] = drop(bed, c)
+            else:
+                with _ThreadedSpaces(threads):
+                    runs[arm] = drop(bed, c)
+        with _ThreadedSpaces(threads):
+            again = drop(bed, c)
+        a, b = runs["plain"], runs["threaded"]
+        per_step.append((a.wall_time / a.steps) / (b.wall_time / b.steps))
+        depth_change.append(b.summary.final_depth / a.summary.final_depth - 1)
+        repeat_differs.append(again.summary.final_depth / b.summary.final_depth - 1)
+    return {"threads": threads, "heights_m": list(heights), "speedup_per_step": float(np.median(per_step)),
+            "speedup_per_step_range": [min(per_step), max(per_step)],
+            "final_depth_change": depth_change, "threaded_repeat_final_depth_change": repeat_differs,
+            "deterministic": all(x == 0 for x in repeat_differs)}
+
+
 def _spin(n: int) -> int:
     s = 0
     for i in range(n):
@@ -353,6 +430,8 @@ def main() -> None:
     ap.add_argument("--levers", action="store_true", help="hash vs tree, freezing far grains (about 9 minutes)")
     ap.add_argument("--solver", action="store_true", help="30 iterations and dt = 2e-4 s in the drop phase (about 10 minutes)")
     ap.add_argument("--wide", action="store_true", help="freezing far grains in a box twice as wide (about 7 minutes)")
+    ap.add_argument("--threads", action="store_true", help="pymunk's threaded solver: speed-up, determinism (2 minutes)")
+    ap.add_argument("--memory", action="store_true", help="peak RSS at 1k-64k grains, a 100-drop sweep (about 20 minutes)")
     ap.add_argument("--only", action="store_true", help="skip the default drop and frame benchmarks")
     args = ap.parse_args()
     cfg = Config().replace(drop={"height": 0.2})
@@ -366,6 +445,9 @@ def main() -> None:
         out["frames"] = frames_cost(bed, cfg)
     if args.scaling:
         out["scaling"] = scaling(bed, cfg)
+        out["depth_scaling"] = depth_scaling(cfg)
+    if args.threads:
+        out["threaded_solver"] = threaded_solver(cfg)
     if args.sweep:
         out["sweep"] = sweep_throughput(cfg)
     if args.levers:
@@ -374,12 +456,15 @@ def main() -> None:
         out["solver_levers"] = solver_levers(Config())
     if args.wide:
         out["wide_freeze_lever"] = wide_freeze_lever(Config())
+    if args.memory:
+        from memory import memory  # its fresh processes import the simulator alone, as a sweep worker does
+        out["memory"] = memory()
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)
     RESULTS.mkdir(exist_ok=True)
     name = "bench.json" if not args.only else "bench-" + "-".join(
-        k for k in ("scaling", "sweep", "levers", "solver", "wide", "reproduce") if getattr(args, k)) + ".json"
+        k for k in ("scaling", "sweep", "levers", "solver", "wide", "threads", "memory", "reproduce") if getattr(args, k)) + ".json"
     (RESULTS / name).write_text(json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
 

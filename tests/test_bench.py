@@ -69,3 +69,54 @@ def test_interleaved_speedup_runs_both_arms_on_one_bed(bench, tiny, tiny_bed, ca
     assert [(it, h) for it, h, _ in calls] == [(60, 0.0), (8, 0.0), (8, 0.05), (60, 0.05), (60, 0.1), (8, 0.1)]
     assert len({grains for *_, grains in calls}) == 1
     assert result["per_drop"] == 2.0 and result["per_step_range"] == [2.0, 2.0]
+
+
+@pytest.fixture(scope="module")
+def memory_bench():
+    import sys
+    path = str(Path(__file__).parents[1] / "benchmarks")
+    sys.path.insert(0, path)  # the fresh processes import the module by name, as bench.py does
+    try:
+        import memory
+        yield memory
+    finally:
+        sys.path.remove(path)
+
+
+@pytest.mark.slow
+def test_memory_benchmark_measures_each_bed_in_a_fresh_process(memory_bench, tiny):
+    result = memory_bench.memory(tiny, grains=(2 * 120,), sweep_drops=4, sweep_max_time=0.005)
+    small, large = sorted(result["rows"], key=lambda r: r["grains"])
+    assert small["default_bed"] and not large["default_bed"]
+    assert 1.5 < large["grains"] / small["grains"] < 2.5
+    for row in result["rows"]:
+        for task in ("settle", "drop"):
+            m = row[task]
+            # a fresh process: the peak before the task is the imports', and the task adds to it
+            assert 0 < m["imports_peak_rss_MB"] <= m["peak_rss_MB"]
+            assert m["steps"] > 0 and m["wall_s"] > 0
+        assert row["drop"]["iterations"] == tiny.drop_iterations
+    assert result["sweep"]["drops"] == 4
+    assert math.isfinite(result["drop_ms_per_step_exponent"])
+
+
+def test_threaded_spaces_are_built_inside_the_context_only(bench, tiny, tiny_bed):
+    import bed2d.sim.world as world
+    plain = world.pymunk.Space
+    with bench._ThreadedSpaces(2):
+        space = world.make_space(tiny.bed, tiny.solver)
+        assert space.threads == 2
+    assert world.pymunk.Space is plain
+    assert world.make_space(tiny.bed, tiny.solver).threads == 1
+
+
+def test_depth_scaling_gives_each_pile_the_rules_iterations(bench, tiny, cache_dir, monkeypatch):
+    monkeypatch.setenv("BED2D_CACHE_DIR", str(cache_dir))
+    fills = (tiny.bed.fill_depth, 2 * tiny.bed.fill_depth)
+    cfg = tiny.replace(drop={"max_time": 0.01})
+    result = bench.depth_scaling(cfg, fills=fills)
+    shallow, deep = result["rows"]
+    assert deep["layers"] == pytest.approx(2 * shallow["layers"])
+    assert deep["iterations"] == cfg.replace(bed={"fill_depth": fills[1]}).drop_iterations
+    assert deep["grains"] > 1.5 * shallow["grains"]
+    assert math.isfinite(result["drop_cost_exponent_in_layers"])

@@ -28,3 +28,25 @@ def test_script_runs_quick(script, tmp_path, cache_dir):
     written = [p for p in tmp_path.rglob("*") if p.is_file()]
     assert written, "wrote nothing"
     assert str(tmp_path) in proc.stdout  # it tells the user where its output is
+
+
+@pytest.mark.slow
+def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache_dir):
+    """The study's arms may change the drop (freezing far grains), not only the solver."""
+    import csv
+    import tomli_w
+    from bed2d.spec import quick_config
+    config = tmp_path / "quick.toml"
+    config.write_text(tomli_w.dumps(quick_config().to_dict()))
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
+                           "--out", str(tmp_path / "out"), "--seeds", "1", "2", "3", "--heights", "2",
+                           "--arms", "freeze_beyond_5", "rest_time_0.01", "--depths", "0.25", "0.5"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = {r["arm"]: r for r in csv.DictReader((tmp_path / "out" / "drop_solver_depths_0.25_0.5.csv").open())}
+    assert set(rows) == {"reference", "freeze_beyond_5", "rest_time_0.01"}
+    assert rows["rest_time_0.01"]["change"] == "drop.rest_time=0.01"
+    assert float(rows["reference"]["final_depth_change"]) == 0.0
+    assert float(rows["reference"]["drop_wall_time_ratio"]) == 1.0
+    assert "stop time change" in proc.stdout

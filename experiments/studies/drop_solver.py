@@ -1,4 +1,5 @@
-"""The drop phase's solver settings on the very same beds: what moves d1, k/m and the depth drift.
+"""The drop phase's settings (solver, far-grain freezing, rest time) on the very same beds: what moves d1, k/m,
+the depth drift, the final depth and the stop time.
 
     python experiments/studies/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
                                       [--arms iterations_120 dt_5e-5 ...] [--depths 0.5 0.75 1 1.25]
@@ -7,7 +8,8 @@ The convergence study and the ensembles change a solver setting for the whole
 run, so each arm settles beds of its own and bed noise enters every
 comparison. Here every arm drops onto the beds the default solver settled
 (bed2d.sim.cache.share_beds): the arms differ in the drop phase alone, and each
-realization is compared with itself. The ratio of D_b/d1 and of k/m to the
+realization is compared with itself. An arm changes the solver (iterations, dt)
+or the drop (freeze_beyond, rest_time). The ratio of D_b/d1 and of k/m to the
 reference arm is taken of the fits pooled over all realizations (what a user's
 pooled analysis gets), with a 95 % interval from resampling whole realizations,
 the same picks in both arms; and per realization, as the geometric mean of each
@@ -44,24 +46,28 @@ from bed2d.spec import G, Config, ConfigError, load_config
 from bed2d.execution.sweep import SweepSpec, run_sweep
 
 ARMS = {
-    "iterations_15": {"iterations": 15},
-    "iterations_30": {"iterations": 30},
-    "iterations_60": {"iterations": 60},
-    "iterations_90": {"iterations": 90},
-    "iterations_120": {"iterations": 120},
-    "iterations_180": {"iterations": 180},
-    "iterations_240": {"iterations": 240},
-    "dt_5e-5": {"dt": 5e-5},
-    "dt_2.5e-5": {"dt": 2.5e-5},
-    "dt_2.5e-5_iterations_15": {"dt": 2.5e-5, "iterations": 15},
+    "iterations_15": {"solver": {"iterations": 15}},
+    "iterations_30": {"solver": {"iterations": 30}},
+    "iterations_60": {"solver": {"iterations": 60}},
+    "iterations_90": {"solver": {"iterations": 90}},
+    "iterations_120": {"solver": {"iterations": 120}},
+    "iterations_180": {"solver": {"iterations": 180}},
+    "iterations_240": {"solver": {"iterations": 240}},
+    "dt_5e-5": {"solver": {"dt": 5e-5}},
+    "dt_2.5e-5": {"solver": {"dt": 2.5e-5}},
+    "dt_2.5e-5_iterations_15": {"solver": {"dt": 2.5e-5, "iterations": 15}},
+    "freeze_beyond_5": {"drop": {"freeze_beyond": 5.0}},
+    "freeze_beyond_0": {"drop": {"freeze_beyond": 0.0}},
+    "rest_time_0.01": {"drop": {"rest_time": 0.01}},
 }
-"""Drop-phase solver settings compared with the configuration as given ("reference"), on its beds."""
+"""Drop-phase settings (of the solver or of the drop) compared with the configuration as given
+("reference"), on its beds."""
 
 N_RESAMPLES = 400
 
 
 def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | None, depths=None):
-    cfg = base.replace(solver=ARMS[name]) if name != "reference" else base
+    cfg = base.replace(**ARMS[name]) if name != "reference" else base
     cache = None
     if name != "reference":
         cache = out / "beds" / name
@@ -69,10 +75,11 @@ def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | 
     sweep = run_sweep(cfg, spec, out / name, workers=workers, cache_dir=cache, progress=Progress())
     # the per-depth errors come from resampling whole realizations (the same picks in every arm)
     opts = AnalysisOptions(n_bootstrap=N_RESAMPLES, **({"depths_in_diameters": tuple(depths)} if depths else {}))
-    return analyze([r for r in sweep.runs if r.ok], opts)
+    ok = [r for r in sweep.runs if r.ok]
+    return analyze(ok, opts), sum(r.wall_time for r in ok)
 
 
-def summarize(name: str, res, ref) -> dict:
+def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
     d = res.diameter
     real, real_ref = res.realizations, ref.realizations
     common = sorted(set(real["seed"]) & set(real_ref["seed"]))
@@ -80,7 +87,7 @@ def summarize(name: str, res, ref) -> dict:
     def by_seed(r, key):
         return np.array([r[key][r["seed"].index(s)] for s in common])
 
-    row = {"arm": name, "solver": ARMS.get(name, {}), "n_drops": len(res.drops), "n_realizations": len(common)}
+    row = {"arm": name, "change": ARMS.get(name, {}), "n_drops": len(res.drops), "n_realizations": len(common)}
     for key, label, scale in (("c", "D_b/d1", d), ("k_over_m", "(k/m)/(g/D_b)", d / G)):
         x, x0 = by_seed(real, key), by_seed(real_ref, key)
         ok = (x > 0) & (x0 > 0)
@@ -104,6 +111,12 @@ def summarize(name: str, res, ref) -> dict:
     rel = np.array([depth[k] / depth0[k] - 1 for k in depth if k in depth0 and depth0[k] > 0])
     row["final_depth_change"] = float(rel.mean())
     row["final_depth_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
+    stop = {(x.seed, x.height): x.stop_time for x in res.drops}
+    stop0 = {(x.seed, x.height): x.stop_time for x in ref.drops}
+    rel = np.array([stop[k] / stop0[k] - 1 for k in stop if k in stop0 and stop0[k] > 0 and np.isfinite(stop[k])])
+    row["stop_time_change"] = float(rel.mean())
+    row["stop_time_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
+    row["drop_wall_time_ratio"] = wall / wall_ref
     return row
 
 
@@ -120,11 +133,13 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
              "default solver settled. Ratios to the reference: of the fits pooled over all realizations, with a "
              "95 % interval from resampling whole realizations (the same picks in both arms); and the geometric "
              "mean over realizations of each one's ratio, +- its standard error (relative). The drift interval "
-             "follows from the per-depth errors over realizations (Fieller).", "",
+             "follows from the per-depth errors over realizations (Fieller). Final depth and stop time: mean relative "
+             "change, paired drop by drop, +- its standard error. The drops' wall time, summed, against the "
+             "reference's is coarse: the arms run minutes apart on a shared machine.", "",
              f"| arm | drops | D_b/d1 (mean +- SE) | ratio to reference: pooled [95 %]; per realization | "
              f"(k/m)/(g/D_b) | ratio: pooled [95 %]; per realization | D_b/d1 at {head} D_b "
              "(+- over realizations) | chi^2 / dof of one value at every depth (p) | deep/shallow [95 %] "
-             "| final depth change |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| final depth change | stop time change | drop wall time ratio |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lo, hi = r["depth_drift_ci95"]
         lines.append(
@@ -134,7 +149,8 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
             + ", ".join(f"{x:.2f} +- {e:.2f}" for x, e in zip(r["per_depth_D_b/d1"], r["per_depth_D_b/d1_std"]))
             + f" | {r['depth_chi2']:.1f} / {r['depth_chi2_dof']} ({stats.chi2.sf(r['depth_chi2'], r['depth_chi2_dof']):.3f})"
             + f" | {r['depth_drift']:.2f} [{lo:.2f}, {hi:.2f}] | {r['final_depth_change']:+.1%} +- "
-            f"{r['final_depth_change_se']:.1%} |")
+            f"{r['final_depth_change_se']:.1%} | {r['stop_time_change']:+.1%} +- {r['stop_time_change_se']:.1%} "
+            f"| {r['drop_wall_time_ratio']:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -159,15 +175,17 @@ def main() -> None:
             AnalysisOptions(depths_in_diameters=tuple(args.depths))
     except (ConfigError, ValueError) as exc:
         ap.error(str(exc))
-    ref = run_arm(base, "reference", spec, args.out, args.workers, args.depths)
-    rows = [summarize("reference", ref, ref)]
+    ref, wall_ref = run_arm(base, "reference", spec, args.out, args.workers, args.depths)
+    rows = [summarize("reference", ref, ref, wall_ref, wall_ref)]
     for name in args.arms:
-        if base.replace(solver=ARMS[name]).solver == base.solver:
-            print(f"arm {name}: the same solver as the reference, skipped")
+        if base.replace(**ARMS[name]) == base:
+            print(f"arm {name}: the same settings as the reference, skipped")
             continue
-        rows.append(summarize(name, run_arm(base, name, spec, args.out, args.workers, args.depths), ref))
-    flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v) for k, v in r.items() if k != "solver"}
-            | {"solver": ";".join(f"{k}={v}" for k, v in r["solver"].items())} for r in rows]
+        res, wall = run_arm(base, name, spec, args.out, args.workers, args.depths)
+        rows.append(summarize(name, res, ref, wall, wall_ref))
+    flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v) for k, v in r.items() if k != "change"}
+            | {"change": ";".join(f"{sec}.{k}={v}" for sec, d in r["change"].items() for k, v in d.items())}
+            for r in rows]
     tag = "_".join(f"{z:g}" for z in ref.options.depths_in_diameters)
     with atomic_write(args.out / f"drop_solver_depths_{tag}.csv") as fh:
         w = csv.DictWriter(fh, fieldnames=list(flat[0]))
