@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
@@ -50,3 +51,19 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     assert float(rows["reference"]["final_depth_change"]) == 0.0
     assert float(rows["reference"]["drop_wall_time_ratio"]) == 1.0
     assert "stop time change" in proc.stdout
+
+
+def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
+    import importlib.util
+    path = EXPERIMENTS / "studies" / "rest_time.py"
+    spec = importlib.util.spec_from_file_location("rest_time", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    run = tiny_runs[0.3]
+    whole, n = module.cut(run, run.config.drop.rest_time)
+    assert abs(n - len(run.trajectory.t)) <= 2  # the recorded rule, to within the bias velocity's step or two
+    short, m = module.cut(run, run.config.drop.rest_time / 2)
+    steps = round(run.config.drop.rest_time / 2 / run.config.solver.dt)
+    assert m <= n - steps + 2  # it ends at the first rest half as long: at the latest, half-way into the last
+    assert np.all(np.abs(short.v[-steps:]) < run.trajectory.rest_speed)
+    assert np.array_equal(short.z, run.trajectory.z[:m])  # a prefix of the same drop
