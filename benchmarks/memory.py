@@ -7,6 +7,8 @@ imports what a sweep worker imports (the simulator, not matplotlib), so a peak i
 from __future__ import annotations
 
 import os
+import pickle
+import subprocess
 import sys
 import tempfile
 import time
@@ -94,10 +96,16 @@ def _sweep_rss(n_drops: int, max_time: float, cache: str, base: Config) -> dict:
 
 
 def _in_fresh_process(fn, *args):
-    from concurrent.futures import ProcessPoolExecutor
-    from multiprocessing import get_context
-    with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
+    """fn(*args) in a new interpreter that imports this module alone (multiprocessing's spawn would
+    import the calling script too, and with bench.py, matplotlib)."""
+    with tempfile.TemporaryDirectory() as d:
+        task, result = Path(d) / "task.pkl", Path(d) / "result.pkl"
+        task.write_bytes(pickle.dumps((fn.__name__, args)))
+        code = ("import pickle, sys; sys.path.insert(0, sys.argv[1]); import memory; "
+                "name, args = pickle.loads(open(sys.argv[2], 'rb').read()); "
+                "open(sys.argv[3], 'wb').write(pickle.dumps(getattr(memory, name)(*args)))")
+        subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent), str(task), str(result)], check=True)
+        return pickle.loads(result.read_bytes())
 
 
 def memory(base: Config | None = None, grains=GRAIN_COUNTS, sweep_drops: int = 100,
