@@ -26,9 +26,14 @@ as wide as these counts need."""
 
 
 def _peak_rss_mb() -> float:
-    """Peak resident set size of this process so far [MB] (Linux reports ru_maxrss in KiB)."""
-    import resource
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    """Peak resident set size of this process so far [MB]: VmHWM, the high-water mark of its own memory.
+    (ru_maxrss would do elsewhere, but Linux carries the parent's peak into it across fork and exec.)"""
+    try:
+        with open("/proc/self/status") as fh:
+            return next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:")) / 1024  # kB
+    except (OSError, StopIteration):
+        import resource
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _rss_mb() -> float:
