@@ -1,12 +1,13 @@
 # Two commands do all the set-up on a machine with Python 3.11+:
 #   make demo   installs bed2d in .venv and runs its main job on the embedded default
-#   make test   installs the test extra and runs the test suite
+#   make test   installs the test extra and runs the test suite (all but the physics trend suite)
+#   make test-trends  the physics trend suite: `bed2d check` on the default, one test per trend
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 OUT ?= out/demo
 
-.PHONY: demo test test-fast venv clean
+.PHONY: demo test test-trends test-fast venv clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +21,11 @@ demo: venv
 
 test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest --cov=bed2d --cov-report=term:skip-covered
+	$(BIN)/python -m pytest -m "not trends" --cov=bed2d --cov-report=term:skip-covered
+
+test-trends: $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pytest -m trends
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
