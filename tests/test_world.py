@@ -1,6 +1,7 @@
 """Friction mixing: the coefficient that acts in each kind of contact is the configured one."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -45,3 +46,30 @@ def test_projectile_wall_contact_mixes_to_the_stated_product():
     proj.each_arbiter(arbiters.append)
     assert len(arbiters) == 1
     assert math.isclose(arbiters[0].friction, 0.8 * 0.3 / 0.5)
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * 4096 / 2**20
+
+
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="reads the RSS from /proc (Linux)")
+def test_batch_buffers_free_their_arrays():
+    """pymunk's own Buffer never frees its C arrays; bed2d's must, or a long sweep grows without bound."""
+    import gc
+    import pymunk.batch
+    from bed2d.sim.world import batch_buffer
+    space = pymunk.Space()
+    for i in range(20_000):
+        body = pymunk.Body(1.0, 1.0)
+        body.position = (i, 0.0)
+        space.add(body)
+    fields = pymunk.batch.BodyFields.BODY_ID | pymunk.batch.BodyFields.POSITION | pymunk.batch.BodyFields.VELOCITY
+    for _ in range(5):  # the allocator's first requests
+        pymunk.batch.get_space_bodies(space, fields, batch_buffer())
+    gc.collect()
+    before = _rss_mb()
+    for _ in range(100):  # each fills about 0.8 MB of arrays
+        pymunk.batch.get_space_bodies(space, fields, batch_buffer())
+    gc.collect()
+    assert _rss_mb() - before < 20

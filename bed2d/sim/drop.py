@@ -27,7 +27,8 @@ from ..record import Run
 from ..spec import G, Config
 from ..record.trajectory import Trajectory
 from .writers import FrameRecorder
-from .world import PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, make_space, projectile_mass
+from .world import (PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, batch_buffer, make_space,
+                    projectile_mass)
 
 START_GAP_FRACTION = 0.05
 """The projectile starts at least this fraction of the smallest grain diameter above the surface."""
@@ -181,6 +182,7 @@ class FailureCheck:
     def __init__(self, space: pymunk.Space, grains: list[pymunk.Body], projectile: pymunk.Body,
                  radius: float, bed: Bed):
         self.reader = BodyReader(space, grains)
+        self.arbiter_buffer = batch_buffer()
         self.last_state: dict[str, np.ndarray] | None = None
         self.space = space
         self.projectile_body = projectile
@@ -207,7 +209,7 @@ class FailureCheck:
         lost = (x < -self.d_min) | (x > self.width + self.d_min) | (y < -self.d_min)
         if lost.any():
             return f"{int(lost.sum())} grain(s) left the container at step {step}"
-        deepest = max_overlap(self.space)
+        deepest = max_overlap(self.space, self.arbiter_buffer)
         if deepest > MAX_OVERLAP_FRACTION * self.d_min:
             return (f"contact overlap {deepest:.3g} m exceeds {MAX_OVERLAP_FRACTION} of the smallest "
                     f"grain diameter at step {step}")
@@ -252,10 +254,12 @@ class FarGrainFreezer:
         return int(self.frozen.sum())
 
 
-def max_overlap(space: pymunk.Space) -> float:
-    """Deepest penetration [m] among all contacts of the space (one batch call)."""
+def max_overlap(space: pymunk.Space, buf: pymunk.batch.Buffer | None = None) -> float:
+    """Deepest penetration [m] among all contacts of the space (one batch call; ``buf`` is reused)."""
     fields = pymunk.batch.ArbiterFields.DISTANCE_1 | pymunk.batch.ArbiterFields.DISTANCE_2
-    buf = pymunk.batch.Buffer()
+    if buf is None:
+        buf = batch_buffer()
+    buf.clear()
     pymunk.batch.get_space_arbiters(space, fields, buf)
     dist = np.frombuffer(buf.float_buf(), dtype=np.float64)
     return float(max(0.0, -dist.min())) if len(dist) else 0.0

@@ -126,6 +126,18 @@ def projectile_mass(bed: BedSpec, projectile: ProjectileSpec) -> float:
     return projectile.density * bed.thickness * math.pi * (projectile.diameter / 2) ** 2
 
 
+def batch_buffer() -> pymunk.batch.Buffer:
+    """A pymunk.batch.Buffer whose C arrays are freed with it.
+
+    pymunk (7.1-7.4) allocates them and never frees them: each buffer leaked its arrays, about
+    0.6 MB a drop on the default bed, and a long sweep grew without bound.
+    """
+    buf = pymunk.batch.Buffer()
+    buf._float_arr = pymunk.ffi.gc(buf._float_arr, pymunk.cp.pmFloatArrayFree)
+    buf._int_arr = pymunk.ffi.gc(buf._int_arr, pymunk.cp.pmIntArrayFree)
+    return buf
+
+
 class BodyReader:
     """Reads angles, positions and velocities of given bodies in one batch call (no per-body Python loop).
 
@@ -140,7 +152,7 @@ class BodyReader:
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.wanted = np.array([b.id for b in bodies], dtype=np.uintp)
-        self.buffer = pymunk.batch.Buffer()
+        self.buffer = batch_buffer()
         layout = pymunk.batch.get_body_layout(self.FIELDS)
         self.stride = layout.float_stride
         self.columns = {name: layout[flag] for name, flag in (

@@ -11,7 +11,7 @@ import pymunk
 import pymunk.batch
 
 from ..record.frames import Frames
-from .world import BodyReader
+from .world import BodyReader, batch_buffer
 
 ARBITER_FIELDS = (pymunk.batch.ArbiterFields.BODY_A_ID | pymunk.batch.ArbiterFields.BODY_B_ID
                   | pymunk.batch.ArbiterFields.TOTAL_IMPULSE | pymunk.batch.ArbiterFields.NORMAL)
@@ -28,7 +28,7 @@ class FrameRecorder:
         self.frames: Frames | None = None
         self._reader = None
         self._index = None
-        self._buffer = pymunk.batch.Buffer()
+        self._buffer = batch_buffer()
         layout = pymunk.batch.get_arbiter_layout(ARBITER_FIELDS)
         self._fstride, self._istride = layout.float_stride, layout.int_stride
         self._impulse = layout[pymunk.batch.ArbiterFields.TOTAL_IMPULSE][0]
