@@ -79,6 +79,15 @@ def run_arm(base: Config, name: str, spec: SweepSpec, out: Path, workers: int | 
     return analyze(ok, opts), sum(r.wall_time for r in ok)
 
 
+def paired_change(res, ref, field: str) -> tuple[float, float]:
+    """Mean relative change of a drop's ``field`` against the same drop (seed, height) of the reference,
+    and its standard error; drops where either is not a positive finite number are left out."""
+    new = {(x.seed, x.height): getattr(x, field) for x in res.drops}
+    old = {(x.seed, x.height): getattr(x, field) for x in ref.drops}
+    rel = np.array([new[k] / old[k] - 1 for k in new if k in old and old[k] > 0 and np.isfinite(new[k])])
+    return float(rel.mean()), float(rel.std(ddof=1) / math.sqrt(len(rel)))
+
+
 def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
     d = res.diameter
     real, real_ref = res.realizations, ref.realizations
@@ -106,16 +115,8 @@ def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
     row["depth_scatter_tau/c"] = scatter.tau / res.joint["c"]
     row["depth_drift"] = float(depth_drift(c))
     row["depth_drift_ci95"] = depth_drift_interval(c, std)["ci"]
-    depth = {(x.seed, x.height): x.final_depth for x in res.drops}
-    depth0 = {(x.seed, x.height): x.final_depth for x in ref.drops}
-    rel = np.array([depth[k] / depth0[k] - 1 for k in depth if k in depth0 and depth0[k] > 0])
-    row["final_depth_change"] = float(rel.mean())
-    row["final_depth_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
-    stop = {(x.seed, x.height): x.stop_time for x in res.drops}
-    stop0 = {(x.seed, x.height): x.stop_time for x in ref.drops}
-    rel = np.array([stop[k] / stop0[k] - 1 for k in stop if k in stop0 and stop0[k] > 0 and np.isfinite(stop[k])])
-    row["stop_time_change"] = float(rel.mean())
-    row["stop_time_change_se"] = float(rel.std(ddof=1) / math.sqrt(len(rel)))
+    for field in ("final_depth", "stop_time"):
+        row[f"{field}_change"], row[f"{field}_change_se"] = paired_change(res, ref, field)
     row["drop_wall_time_ratio"] = wall / wall_ref
     return row
 
