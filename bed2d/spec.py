@@ -148,7 +148,7 @@ class BedSpec(_Spec):
         "1", "must be in [0, 2]", lambda x: 0 <= x <= 2, "friction coefficient between grain and wall or floor"))
     restitution: float = _spec_field(0.0, _rule(
         "1", "must be in [0, 1]", lambda x: 0 <= x <= 1, "coefficient of restitution of every contact"))
-    width: float = _spec_field(0.128, _positive("m", "inner width of the container"))
+    width: float = _spec_field(0.256, _positive("m", "inner width of the container"))
     fill_depth: float = _spec_field(0.072, _positive("m", "target height of the settled bed"))
     seed: int = _spec_field(1, _non_negative("", "seed of grain sizes and pouring (the bed realization)", int))
     settle_speed: float = _spec_field(0.01, _positive(

@@ -5,8 +5,8 @@
 Same pipeline as the main job (beds, drops, analysis, Figs. 1-3, forcelaw.json,
 summary.md, impact.gif), over more bed realizations and heights so that the
 intervals on d1 and k/m shrink. Finished drops are kept: running it again only
-adds what is missing. About 1 minute per 10 drops on 2 cores (`bed2d reproduce`:
-20 drops in 94 s).
+adds what is missing. About 2.5 minutes per 10 drops on 2 cores in the default
+16 D_b box (`bed2d reproduce`: 16 drops in about 4 minutes).
 """
 
 import argparse

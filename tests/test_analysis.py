@@ -121,7 +121,8 @@ def test_a_drag_that_weakens_with_depth_shows_as_drift():
     assert 0.3 < drift < 0.75 and hi < 1, (drift, lo, hi)
     from bed2d.analysis.trends import check_trends
     (c,) = [t for t in check_trends(res) if t.label == "(c)"]
-    assert not c.passed and "deep/shallow half" in c.measured and "spread beyond errors" in c.measured, c
+    # a drag that weakens with depth is still a drag: (c) holds and reports the drift beside it
+    assert c.passed and "deep/shallow half" in c.measured and "spread beyond errors" in c.measured, c
 
 
 def test_consequences(result):

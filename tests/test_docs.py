@@ -63,8 +63,8 @@ def test_every_readme_command_parses(line):
 
 
 def test_readme_states_the_trend_rules_of_the_code():
-    rules = [f"max({trends.per_depth_sigmas(4):.2f} errors, {trends.PER_DEPTH_REL_TOL:.0%}".replace("%", " %"),
-             f"within {trends.DRIFT_TOL:.0%} of 1".replace("%", " %"),
+    rules = ["the joint coefficient's 95 % interval excludes 0",
+             "no fixed depth's 95 % interval lies wholly below 0",
              f"spread by less than {trends.FAST_SPREAD_MAX:.0%}".replace("%", " %"),
              f"more than {trends.JUMP_SLOPE_SIGMAS:g} standard errors above 0",
              f"R^2 >= {trends.DEPTH_SPEED_R2_MIN}"]

@@ -27,7 +27,7 @@ def test_defaults_are_valid_and_documented():
     ("bed.restitution=1.5", "bed.restitution"),
     ("bed.size_distribution='gaussian'", "bed.size_distribution"),
     ("drop.height=-0.1", "drop.height"),
-    ("projectile.diameter=0.1", "projectile.diameter"),
+    ("projectile.diameter=0.2", "projectile.diameter"),
     ("bed.fill_depth=0.02", "bed.fill_depth"),
     ("bed.width='wide'", "bed.width"),
     ("bed.seed=true", "bed.seed"),

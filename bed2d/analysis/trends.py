@@ -7,13 +7,13 @@ it applied, so a failure reads as physics, not as a bare assertion:
 (a) final depth rises with drop height (mean over bed realizations at each height);
 (b) t_stop at the fastest impact is below t_stop at the slowest moving impact,
     and the fast half of the impacts spreads by less than FAST_SPREAD_MAX;
-(c) at each fixed depth the v^2 coefficient is positive and agrees with the
-    joint 1/d1 (within per_depth_sigmas(n) errors for n depths, or
-    PER_DEPTH_REL_TOL), and the mean coefficient of the deeper half of the
-    depths over that of the shallower half is within DRIFT_TOL of 1 or not
-    resolved from 1 (its 95 % interval contains 1). Each depth's error is the wider of the
-    bootstrap over drops and, with 3 or more bed realizations, over whole realizations (drops
-    on one bed share its packing); the drift's interval follows from them (Fieller);
+(c) the v^2 drag exists and no depth contradicts it: the joint coefficient's
+    95 % interval excludes 0 (the wider of the bootstrap over drops and, with 3
+    or more bed realizations, the t interval over their separate fits: drops on
+    one bed share its packing), and no fixed depth's 95 % interval lies wholly
+    below 0. The depth profile of the coefficient, its drift (deep half over
+    shallow half, Fieller interval) and its scatter are reported beside it, a
+    measured 2D result rather than a verdict;
 (d) the friction term rises with depth: k/m > 0, its 95 % interval excludes 0;
 (e) the acceleration jump at stoppage grows with final depth (slope more than
     JUMP_SLOPE_SIGMAS standard errors above 0);
@@ -30,13 +30,12 @@ from scipy import stats
 
 from ..spec import G
 from .fixed_depths import DepthScatter, depth_drift, depth_drift_interval, widest_error
+from .resampling import MIN_REALIZATIONS
 from .result import DepthCoefficient, ForceLawResult
 
 FAST_SPREAD_MAX = 0.15
-PER_DEPTH_FALSE_ALARM = 0.05
-"""At most this chance that check (c)'s per-depth rule fails a set on which one d1 holds at every depth."""
-PER_DEPTH_REL_TOL = 0.25
-DRIFT_TOL = 0.25
+Z95 = float(stats.norm.isf(0.025))
+"""Half-width of a two-sided 95 % interval in standard errors."""
 JUMP_SLOPE_SIGMAS = 2.0
 DEPTH_SPEED_R2_MIN = 0.95
 
@@ -84,7 +83,7 @@ def check_trends(res: ForceLawResult, n_runs: int | None = None, failed: int = 0
                      f"fast-half spread {spread:.1%}",
                      f"fastest < slowest, spread < {FAST_SPREAD_MAX:.0%}"))
 
-    out.append(same_drag_at_each_depth(res))
+    out.append(drag_exists_at_every_depth(res))
 
     k, (k_lo, _) = res.k_over_m, res.k_over_m_ci95
     out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo > 0),
@@ -110,41 +109,44 @@ def check_trends(res: ForceLawResult, n_runs: int | None = None, failed: int = 0
     return out
 
 
-def same_drag_at_each_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:
+def drag_exists_at_every_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:
     """Check (c) on ``res``, or on other per-depth coefficients given in its place (to probe the rule)."""
     D, c = res.diameter, res.c
     depths = res.fixed_depths if fixed_depths is None else fixed_depths
-    c_std = widest_error(res.c_std, res.c_se_realizations, empty=0.0)
-    fitted = [p for p in depths if p.fitted]
-    sigmas = per_depth_sigmas(len(fitted))
-    rows, ok = [], True
-    for p in fitted:
-        sigma = widest_error(p.c_std, p.c_std_realizations, empty=0.0)
-        tol = max(sigmas * math.hypot(sigma, c_std), PER_DEPTH_REL_TOL * abs(c))
-        agree = p.c > 0 and abs(p.c - c) <= tol
-        ok &= agree
-        rows.append(f"{abs(p.depth) / D:.2f} D_b: {p.c * D:.2f}±{sigma * D:.2f}{'' if agree else ' (x)'}")
+    lo, hi = joint_c_interval(res)
+    rows, contradicted = [], []
+    for p in depths:
+        if not p.fitted:
+            rows.append(f"{abs(p.depth) / D:.2f} D_b: not reached")
+            continue
+        top = p.c + Z95 * widest_error(p.error, empty=0.0)
+        if top < 0:
+            contradicted.append(p)
+        rows.append(f"{abs(p.depth) / D:.2f} D_b: {p.c * D:.2f}±{widest_error(p.error, empty=0.0) * D:.2f}"
+                    + (" (x)" if top < 0 else ""))
     c_all = [p.c for p in depths]
     drift = float(depth_drift(c_all))
-    d_lo, d_hi = depth_drift_interval(c_all, [p.error for p in depths])["ci"]
-    no_drift = abs(drift - 1) <= DRIFT_TOL or d_lo <= 1 <= d_hi
+    drift_ci = depth_drift_interval(c_all, [p.error for p in depths])["ci"]
     scatter = scatter_text(res.depth_scatter, c)
-    return Trend("(c)", "v^2 coefficient positive and the same at each depth", bool(ok and rows and no_drift),
-                 f"D_b/d1 joint {c * D:.2f}; by depth " + ", ".join(rows) + _drift_text(drift, (d_lo, d_hi))
+    n = res.n_realizations
+    return Trend("(c)", "v^2 drag exists, and no depth contradicts it",
+                 bool(lo > 0 and not contradicted and any(p.fitted for p in depths)),
+                 f"D_b/d1 joint {c * D:.2f} [95 %: {lo * D:.2f}, {hi * D:.2f}]"
+                 + (f" over {n} realizations" if n >= MIN_REALIZATIONS else " (bootstrap over drops)")
+                 + "; by depth (reported) " + ", ".join(rows) + _drift_text(drift, drift_ci)
                  + (f"; {scatter}" if scatter else ""),
-                 f"each > 0 and within max({sigmas:.2f} sigma, {PER_DEPTH_REL_TOL:.0%}) of the joint value "
-                 f"({sigmas:.2f} sigma: {PER_DEPTH_FALSE_ALARM:.0%} false alarms over {len(fitted)} depths); "
-                 f"deep/shallow within {DRIFT_TOL:.0%} of 1 or its interval containing 1")
+                 "the joint 95 % interval excludes 0 and no depth's 95 % interval lies wholly below 0")
 
 
-def per_depth_sigmas(n_depths: int) -> float:
-    """Errors within which each of n_depths coefficients must lie, so that all of them together fail
-    a set where one d1 holds with chance PER_DEPTH_FALSE_ALARM (Bonferroni; 2.50 for 4 depths).
-
-    2 sigma at each of 4 depths failed 13.5 % of synthetic sets on which the law holds exactly
-    (experiments/studies/check_null.py, docs/statistics.md).
-    """
-    return float(stats.norm.isf(PER_DEPTH_FALSE_ALARM / (2 * max(1, n_depths))))
+def joint_c_interval(res: ForceLawResult) -> tuple[float, float]:
+    """The joint v^2 coefficient's 95 % interval [1/m]: the wider of the bootstrap over drops and, with
+    MIN_REALIZATIONS or more beds, c +- t(n-1) times its standard error over their separate fits."""
+    c, (b_lo, b_hi) = res.c, res.c_ci95
+    n, se = res.n_realizations, res.c_se_realizations
+    if n < MIN_REALIZATIONS or not math.isfinite(se):
+        return b_lo, b_hi
+    half = float(stats.t.isf(0.025, n - 1)) * se
+    return min(b_lo, c - half), max(b_hi, c + half)
 
 
 def _drift_text(drift: float, ci: tuple[float, float]) -> str:

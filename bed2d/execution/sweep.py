@@ -90,7 +90,7 @@ class SweepSpec:
     """
 
     seeds: tuple[int, ...] = (1, 2)
-    speeds: int = 10
+    speeds: int = 8
     max_speed: float = 7.0
     heights: tuple[float, ...] = ()
     x_offsets: tuple[float, ...] = ()

@@ -16,14 +16,14 @@ share beds, as the iteration arms do; each its own otherwise), the depth as
 a standard error over seeds. `--only FIELD[=VALUE]` runs some settings only,
 so more seeds can go where they matter::
 
-    python experiments/studies/convergence.py --seeds $(seq 1 32) --only bed.width=0.256 bed.fill_depth
+    python experiments/studies/convergence.py --seeds $(seq 1 32) --only bed.width=0.512 bed.fill_depth
 
 Writes ``convergence.csv``, ``convergence.png`` and ``convergence.md`` (the
 verdict: which settings change the results by less than 5 %) in --out.
 Finished drops are kept, so running it again only adds what is missing.
-Takes about 50 minutes on 2 cores with the default arguments at the
-60-iteration default (6 minutes for the 24 beds, 41 for 269 drops; the deep
-arm's 120 iterations add about 5).
+In an 8 D_b box the default arguments take about 50 minutes on 2 cores (6
+minutes for the 24 beds, 41 for 269 drops); in the 16 D_b default box a drop
+costs 3-4 times as much, and in the 32 D_b arm 3 times that again.
 With 3 realizations per setting the d1 and k/m columns cannot resolve 5 %:
 the paired study on 32 realizations (experiments/studies/drop_solver.py,
 docs/validation.md, section 10) is the evidence for the solver settings.
@@ -78,7 +78,7 @@ VARIATIONS = (
     Variation("solver.dt", (2e-4, 1e-4, 5e-5, 2.5e-5), "smaller"),
     Variation("solver.iterations", (15, 30, 60, 120), "larger"),  # the drop phase's; settling keeps settle_iterations
     Variation("solver.collision_slop", (0.01, 0.005), "smaller"),
-    Variation("bed.width", (0.128, 0.192, 0.256), "larger"),
+    Variation("bed.width", (0.128, 0.192, 0.256, 0.512), "larger"),
     # twice as deep needs twice the drop iterations: at 60 its d1 and k/m are those of an unconverged solver
     # (docs/validation.md, section 1: D_b/d1 1.37 times the default's at 60, 1.02 at 120)
     Variation("bed.fill_depth", (0.072, 0.144), "larger", also=(("solver.iterations", 120),)),
