@@ -293,8 +293,11 @@ def cmd_check(args) -> int:
     spec = _series_spec(args)
     options = _options(args)
     _check_execution(args, spec.configs(cfg))
-    _, trends = _run(check, cfg, out, spec, options, progress=_progress(args), **_run_options(args))
+    _, trends, res = _run(check, cfg, out, spec, options, progress=_progress(args), **_run_options(args))
     print(format_table(trends))
+    if res is not None and res.closure:
+        from .output.report import closure_headline
+        print(f"reported: {closure_headline(res)} ({out / 'summary.md'})")
     return 0 if all(t.passed for t in trends) else EXIT_FAILED_RUN
 
 

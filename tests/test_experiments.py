@@ -51,6 +51,13 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     assert float(rows["reference"]["final_depth_change"]) == 0.0
     assert float(rows["reference"]["drop_wall_time_ratio"]) == 1.0
     assert "stop time change" in proc.stdout
+    # the entry transient of the same drops, arm against reference, pair by pair
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "entry_transient.py"), str(tmp_path / "out"),
+                           "--arms", "freeze_beyond_5"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "out" / "entry_transient.csv").open()))
+    assert [r["arm"] for r in rows] == ["freeze_beyond_5"] and int(rows[0]["n_pairs"]) == 3
+    assert 0 < float(rows[0]["speed_ratio"]) <= 1.5 and "speed ratio" in proc.stdout
 
 
 def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):

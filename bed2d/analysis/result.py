@@ -18,7 +18,9 @@ from .consequences import Consequences, consequences
 from .drops import AnalysisError, AnalysisOptions, DropData, drop_data
 from .fixed_depths import (DepthPoints, DepthScatter, depth_drift, depth_drift_interval, depth_points,
                            depth_scatter, joint_fit, per_depth_fits, widest_error)
+from .closure import LawComparison, compare_laws
 from .resampling import between_realizations, bootstrap
+from .transient import DEFINITION as TRANSIENT_DEFINITION, transient_table
 
 PAPER_3D = {
     "source": "Katsuragi & Durian, Nature Physics 3, 420 (2007): 1-inch steel sphere into glass beads",
@@ -79,6 +81,7 @@ class ForceLawResult:
     laws: Consequences
     drops: list[DropData] = field(repr=False)
     bed: dict = field(default_factory=dict)
+    closure: LawComparison | None = None   # the closed laws (analyze(..., close=True))
 
     # --- scales and the drops ---
     @property
@@ -199,6 +202,11 @@ class ForceLawResult:
         return self.realizations["k_over_m_se"]
 
     @cached_property
+    def entry_transient(self) -> list[dict]:
+        """The entry transient per impact speed: mean and error over realizations (SI units)."""
+        return transient_table(self.drops)
+
+    @cached_property
     def two_d_coefficients(self) -> dict:
         """C and kappa of m v^2/d1 = C rho_A D_b v^2 and k = kappa mu rho_A g D_b ({} without the bed's numbers)."""
         return two_d_coefficients(self)
@@ -207,9 +215,11 @@ class ForceLawResult:
         return to_json(self)
 
 
-def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = None) -> ForceLawResult:
+def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = None,
+            close: bool = False) -> ForceLawResult:
     """The force-law decomposition of ``runs`` (:class:`bed2d.record.Run` objects, or DropData).
 
+    close: also fit the laws of :mod:`.closure` and integrate them back onto the drops (seconds).
     Raises :class:`AnalysisError` when the drops cannot carry it.
     """
     opts = options or AnalysisOptions()
@@ -235,7 +245,8 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
         per_depth=per_depth_fits(points, n_depths), bootstrap=bootstrap(drops, points, n_depths, opts),
         realizations=between_realizations(drops, points, n_depths, opts), collapse=collapse,
         laws=consequences(drops, collapse["k_over_m"], 1 / joint["c"] if joint["c"] > 0 else math.inf),
-        drops=drops, bed=bed or {})
+        drops=drops, bed=bed or {},
+        closure=compare_laws(drops, n_resamples=min(opts.n_bootstrap, 200), seed=opts.seed) if close else None)
 
 
 def to_json(res: ForceLawResult) -> dict:
@@ -294,6 +305,8 @@ def to_json(res: ForceLawResult) -> dict:
         "paper_3d": {**PAPER_3D, "d1/D_b": PAPER_3D["d1"] / PAPER_3D["D_b"],
                      "(k/m)/(g/D_b)": PAPER_3D["k_over_m"] * PAPER_3D["D_b"] / G},
         "two_d_coefficients": res.two_d_coefficients,
+        "entry_transient": {"per_speed": res.entry_transient, "definition": TRANSIENT_DEFINITION},
+        **(res.closure.to_json(D) if res.closure else {}),
     }
 
 

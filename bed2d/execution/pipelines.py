@@ -30,7 +30,7 @@ def analyze_runs(runs: list[Run], out: str | Path,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     usable = [r for r in runs if r.ok]
-    res = analyze(usable, options, bed=bed_summary(usable))
+    res = analyze(usable, options, bed=bed_summary(usable), close=True)
     paths = write_reports(res, out, excluded_runs(runs))
     for p in all_figures(res, out):
         paths[p.name] = p
@@ -40,12 +40,12 @@ def analyze_runs(runs: list[Run], out: str | Path,
 def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, workers: int | None = None,
               scheduler: str | None = None, cache_dir=None, progress=None, options: AnalysisOptions | None = None,
               gif: bool = True, use_cache: bool = True) -> tuple[SweepResult, ForceLawResult, dict[str, Path]]:
-    """Beds, drops over impact speeds (``spec``: 2 seeds x 10 speeds by default), analysis, figures,
+    """Beds, drops over impact speeds (``spec``: 2 seeds x 8 speeds by default), analysis, figures,
     reports and a GIF of a mid-range impact in ``out``.
 
     use_cache=False settles every bed afresh and stores none, the GIF's included.
     """
-    spec = spec or SweepSpec(seeds=(1, 2), speeds=10)
+    spec = spec or SweepSpec(seeds=(1, 2), speeds=8)
     sweep = run_sweep(base, spec, out, workers=workers, scheduler=scheduler, cache_dir=cache_dir, progress=progress,
                       use_cache=use_cache)
     res, paths = analyze_runs(sweep.runs, out, options)
@@ -57,23 +57,28 @@ def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, work
 
 
 def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptions | None = None,
-          **run_options) -> tuple[SweepResult, list[Trend]]:
+          **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
     """The drops of ``spec`` on ``base`` (reused where ``out`` has them), their analysis and the trend checks.
 
-    check.json in ``out`` holds the table. When the analysis is impossible the list holds one failed
-    "analysis" trend that says why. run_options: those of :func:`bed2d.execution.sweep.run_drops`.
+    check.json in ``out`` holds the table; forcelaw.json and summary.md the analysis, closed laws
+    included. When the analysis is impossible the list holds one failed "analysis" trend that says
+    why, and the result is None. run_options: those of :func:`bed2d.execution.sweep.run_drops`.
     """
+    from ..output.report import bed_summary, excluded_runs, write_reports
     sweep = run_sweep(base, spec, out, **run_options)
     n_runs = sweep.computed + sweep.reused
+    usable = [r for r in sweep.runs if r.ok]
+    res = None
     try:
-        res = analyze([r for r in sweep.runs if r.ok], options)
+        res = analyze(usable, options, bed=bed_summary(usable), close=True)
         trends = check_trends(res, n_runs=n_runs, failed=len(sweep.failed))
+        write_reports(res, out, excluded_runs(sweep.runs))
     except AnalysisError as exc:
         trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
                         "at least 3 drops at rest reaching 2 fixed depths")]
     with atomic_write(Path(out) / "check.json") as fh:
         json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
-    return sweep, trends
+    return sweep, trends, res
 
 
 def sweep_groups(spec: SweepSpec, sweep: SweepResult, out: str | Path,

@@ -144,8 +144,13 @@ def figure2(res: ForceLawResult, out: Path) -> Path:
 
 
 def figure3(res: ForceLawResult, out: Path) -> Path:
-    """(a) a + g against v at the fixed depths with the common-d1 fits, inset against v^2; (b) the friction collapse."""
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5))
+    """(a) a + g against v at the fixed depths with the common-d1 fits, inset against v^2; (b) the friction
+    collapse; with closed laws, (c) F(s)/m and (d) c(s) against depth, tabulated with their 68 % bands."""
+    if res.closure:
+        fig, axes = plt.subplots(2, 2, figsize=(12, 10))
+        (a, b), (c_ax, d_ax) = axes
+    else:
+        fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5))
     pts, joint = res.points, res.joint
     cmap = plt.get_cmap("plasma")
     ins = a.inset_axes([0.08, 0.55, 0.38, 0.4])
@@ -185,6 +190,8 @@ def figure3(res: ForceLawResult, out: Path) -> Path:
     b.set_title("(b) friction collapse", loc="left")
     b.legend(fontsize=7)
     fig.colorbar(mappable, ax=b, label="|v$_0$| [m/s]")
+    if res.closure:
+        _depth_profiles(res, c_ax, d_ax, out)
     fig.tight_layout()
     path = out / "figure3.png"
     fig.savefig(path, dpi=110)
@@ -196,7 +203,81 @@ def figure3(res: ForceLawResult, out: Path) -> Path:
     return path
 
 
+def _depth_profiles(res: ForceLawResult, c_ax, d_ax, out: Path) -> None:
+    """Figure 3 (c), (d): the closed laws' F(s)/m and c(s) against s/D_b; the fixed depths' own c."""
+    D = res.diameter
+    tab = res.closure.closures["tabulated"]
+    s = tab.law.grid
+    band = tab.profile_ci68
+    x = np.linspace(0, s[-1], 200)
+    c_ax.plot(s / D, tab.law.F_coef / G, "ko-", ms=3, label=f"tabulated (r = {tab.law.entry_speed_ratio:.2f})")
+    d_ax.plot(s / D, tab.law.c_coef * D, "ko-", ms=3, label="tabulated")
+    if band:
+        c_ax.fill_between(s / D, np.array(band["F_over_m"][0]) / G, np.array(band["F_over_m"][1]) / G,
+                          color="k", alpha=0.15, label="68 % over realizations")
+        d_ax.fill_between(s / D, np.array(band["c"][0]) * D, np.array(band["c"][1]) * D, color="k", alpha=0.15)
+    rows = [("tabulated", si, F, c) for si, F, c in zip(s, tab.law.F_coef, tab.law.c_coef)]
+    for name, style in (("paper_entry", "b--"), ("paper", "r:")):
+        law = res.closure.closures[name].law
+        c_ax.plot(x / D, law.F_over_m(x) / G, style, label=law.form.description)
+        d_ax.plot(x / D, law.c(x) * D, style, label=law.form.description)
+        rows += [(name, si, F, c) for si, F, c in zip(s, law.F_over_m(s), law.c(s))]
+    fixed = [p for p in res.fixed_depths if p.fitted]
+    d_ax.errorbar([abs(p.depth) / D for p in fixed], [p.c * D for p in fixed],
+                  yerr=[p.error * D if math.isfinite(p.error) else 0 for p in fixed], fmt="s", color="g", ms=4,
+                  label="each fixed depth alone, (a)")
+    c_ax.set_xlabel("depth s / D$_b$"), c_ax.set_ylabel("F(s) / (m g)")
+    c_ax.set_title("(c) friction of the closed laws", loc="left"), c_ax.legend(fontsize=7)
+    d_ax.set_xlabel("depth s / D$_b$"), d_ax.set_ylabel("c(s) D$_b$ = D$_b$/d$_1$")
+    d_ax.set_title("(d) v$^2$ drag of the closed laws", loc="left"), d_ax.legend(fontsize=7)
+    _write_csv(out / "figure3c.csv", ["law", "depth_m", "F_over_m_m_s2", "c_1_m"], rows)
+
+
+def figure4(res: ForceLawResult, out: Path) -> Path:
+    """The closed laws against the drops: (a) predicted against measured final depth for each law;
+    (b) z(t) of the best law and of the paper's against three drops."""
+    D = res.diameter
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 5))
+    rows = []
+    markers = {"tabulated": "o", "paper_entry": "s", "paper": "x"}
+    for name, c in res.closure.closures.items():
+        pred = (1 + c.depth_error) * c.final_depth
+        sm = c.summary()["final_depth_in_sample"]
+        a.scatter(c.final_depth / D, pred / D, marker=markers.get(name, "o"), s=16,
+                  label=f"{c.law.form.description}: median {sm['median']:.1%}, worst {sm['max']:.1%}")
+        rows += [(name, d.label, d.impact_speed, m, p) for d, m, p in zip(res.drops, c.final_depth, pred)]
+    top = max(c.final_depth.max() for c in res.closure.closures.values()) / D * 1.15
+    a.plot([0, top], [0, top], "k:", lw=0.8)
+    a.set_xlabel("measured final depth / D$_b$"), a.set_ylabel("final depth of the law / D$_b$")
+    a.set_title("(a) each law integrated from each drop's impact speed", loc="left"), a.legend(fontsize=7)
+
+    v0 = res.per_drop("impact_speed")
+    speeds = np.unique(v0[v0 > 0])
+    picks = [int(np.nonzero(v0 == speeds[j])[0][0]) for j in sorted({0, len(speeds) // 2, len(speeds) - 1})
+             ] if len(speeds) else []
+    best, paper = res.closure.best.law, res.closure.closures["paper"].law
+    zrows = []
+    for i, col in zip(picks, ("tab:blue", "tab:green", "tab:red")):
+        d = res.drops[i]
+        t = d.t[d.t >= 0]
+        b.plot(t * 1e3, d.z[d.t >= 0] / D, color=col, lw=1.5, label=f"drop, |v$_0$| = {d.impact_speed:.2f} m/s")
+        zb, zp = (law.integrate([d.impact_speed], t_out=t)["z"][0] for law in (best, paper))
+        b.plot(t * 1e3, zb / D, "--", color=col, lw=1)
+        b.plot(t * 1e3, zp / D, ":", color=col, lw=1)
+        zrows += [(d.label, ti, zi, zbi, zpi) for ti, zi, zbi, zpi in zip(t, d.z[d.t >= 0], zb, zp)]
+    b.set_xlabel("t [ms]"), b.set_ylabel("z / D$_b$")
+    b.set_title(f"(b) dashed: {best.form.name}; dotted: paper", loc="left"), b.legend(fontsize=7)
+    fig.tight_layout()
+    path = out / "figure4.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    _write_csv(out / "figure4a.csv", ["law", "drop", "impact_speed_m_s", "final_depth_m", "law_final_depth_m"], rows)
+    _write_csv(out / "figure4b.csv", ["drop", "t_s", "z_m", "z_best_law_m", "z_paper_law_m"], zrows)
+    return path
+
+
 def all_figures(res: ForceLawResult, out: str | Path) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    return [figure1(res, out), figure2(res, out), figure3(res, out)]
+    figures = [figure1(res, out), figure2(res, out), figure3(res, out)]
+    return figures + ([figure4(res, out)] if res.closure else [])

@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 from ..analysis import PAPER_3D, AnalysisError, ForceLawResult
+from ..analysis.transient import DEFINITION as TRANSIENT_DEFINITION
 from ..analysis.trends import scatter_text
 from ..record import Run, atomic_write, nan_to_none
 from ..spec import G
@@ -139,9 +140,73 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
               "(1 if d1 is the same at every depth)." + (f" Per-depth c: {scatter} (reported, not judged)."
                                                           if scatter else ""),
               "", between, ""]
+    lines += transient_lines(res)
+    if res.closure:
+        lines += closure_lines(res)
     if n_excluded:
         lines.append(f"Excluded runs (not at rest or failed): {n_excluded}.")
     return "\n".join(lines) + "\n"
+
+
+def closure_headline(res: ForceLawResult) -> str:
+    """One line: how well the best closed law gives back the final depths (the headline of reports)."""
+    best = res.closure.best.summary()
+    inside, out = best["final_depth_in_sample"], best["final_depth_out_of_sample"]
+    paper = res.closure.closures["paper"].summary()["final_depth_in_sample"]
+    text = (f"closure: the law '{res.closure.best.law.form.name}' gives back the final depths to "
+            f"{inside['median']:.1%} median, {inside['max']:.1%} worst")
+    if math.isfinite(out["median"]):
+        text += f" (leaving one bed out: {out['median']:.1%}, {out['max']:.1%})"
+    return text + f"; the paper's k|z| and one d1: {paper['median']:.1%}, {paper['max']:.1%}"
+
+
+def closure_lines(res: ForceLawResult) -> list[str]:
+    D = res.diameter
+    best = res.closure.best
+    lines = ["## The law that closes", "",
+             "Each form fitted to every drop's kinetic energy against depth (from the surface; "
+             "bed2d.analysis.closure), then integrated from each drop's impact speed: |relative error| of "
+             "the final depth and the stop time, in sample and leaving out one bed realization at a time.", "",
+             "| law | parameters | final depth: median, worst | out of sample | stop time: median | "
+             "z(t) rms / D_b (median) |", "|---|---|---|---|---|---|"]
+    for name, c in res.closure.closures.items():
+        sm, p = c.summary(), c.law.parameters(D)
+        params = ", ".join(f"{k} = {v:.3g}" for k, v in p.items() if k in (
+            "(k/m)/(g/D_b)", "D_b/d1", "F0/(m g)", "entry_speed_ratio")) or f"r = {c.law.entry_speed_ratio:.3g}"
+        i, o = sm["final_depth_in_sample"], sm["final_depth_out_of_sample"]
+        lines.append(f"| {c.law.form.description}{' (best)' if c is best else ''} | {params} | "
+                     f"{i['median']:.1%}, {i['max']:.1%} | {_pct(o['median'])}, {_pct(o['max'])} | "
+                     f"{sm['stop_time_in_sample']['median']:.1%} | {sm['z_rms/D_b_median']:.3f} |")
+    tab = res.closure.closures["tabulated"]
+    band = tab.profile_ci68
+    lines += ["", "Tabulated profile (68 % over realizations where there are 3 or more):", "",
+              "| s/D_b | F/(m g) | c D_b |", "|---|---|---|"]
+    for j, s_ in enumerate(tab.law.grid):
+        F, c = tab.law.F_coef[j], tab.law.c_coef[j]
+        Fb = f" [{band['F_over_m'][0][j] / G:.2f}, {band['F_over_m'][1][j] / G:.2f}]" if band else ""
+        cb = f" [{band['c'][0][j] * D:.2f}, {band['c'][1][j] * D:.2f}]" if band else ""
+        lines.append(f"| {s_ / D:.2f} | {F / G:.2f}{Fb} | {c * D:.2f}{cb} |")
+    lines += ["", closure_headline(res) + ".", ""]
+    return lines
+
+
+def transient_lines(res: ForceLawResult) -> list[str]:
+    V, tc, D = res.V_c, res.T_c, res.diameter
+    lines = ["## The entry transient", "", "Per impact speed, mean ± error over the drops at it "
+             f"(bed2d.analysis.transient: {TRANSIENT_DEFINITION}).", "",
+             "| v0/V_c | drops | speed ratio | duration [ms] | depth / D_b | peak a+g [g] |", "|---|---|---|---|---|---|"]
+    for row in res.entry_transient:
+        if not math.isfinite(row["speed_ratio"]):
+            continue
+        lines.append(f"| {row['impact_speed'] / V:.2f} | {row['n_drops']} | {row['speed_ratio']:.3f} ± "
+                     f"{_num(row['speed_ratio_se'], '{:.3f}')} | {row['duration'] * 1e3:.2f} ± "
+                     f"{_num(row['duration_se'] * 1e3, '{:.2f}')} | {row['depth'] / D:.3f} ± "
+                     f"{_num(row['depth_se'] / D, '{:.3f}')} | {row['peak'] / G:.0f} ± {_num(row['peak_se'] / G, '{:.0f}')} |")
+    return lines + [""]
+
+
+def _pct(x) -> str:
+    return f"{x:.1%}" if x is not None and math.isfinite(x) else "n/a"
 
 
 def write_groups(path: str | Path, axes: list[str], groups: list[tuple]) -> Path:

@@ -1,0 +1,127 @@
+"""The closed laws (energy-depth fits integrated back onto the drops) and the entry transient."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from bed2d.analysis import DropData, forcelaw
+from bed2d.analysis.closure import FORMS, FittedLaw, closure, compare_laws, fit_law
+from bed2d.analysis.transient import entry_transient
+from bed2d.spec import G
+
+from test_analysis import D1, D_B, K_OVER_M, synthetic_drops
+
+FORM = {f.name: f for f in FORMS}
+
+
+def entry_loss_drops(r=0.6, f0=3.0, k_over_m=K_OVER_M, d1=D1, seeds=(0, 1, 2), n_speeds=8, dt=1e-4):
+    """Drops of the law with an entry loss: the speed falls from v0 to r v0 at contact, then
+    dv/dt = g - F0 - k s - v^2/d1 (s the depth, v > 0 down); recorded as bed2d records them."""
+    drops = []
+    for seed in seeds:
+        for v0 in np.linspace(0.0, 2.6, n_speeds):
+            def rhs(t, y):
+                return [y[1], G - f0 - k_over_m * y[0] - y[1] ** 2 / d1]
+
+            def stop(t, y):
+                return y[1]
+            stop.terminal, stop.direction = True, -1
+            sol = solve_ivp(rhs, (0, 2.0), [0.0, r * v0 + 1e-9], events=stop, dense_output=True, max_step=dt,
+                            rtol=1e-10, atol=1e-12)
+            t_stop = float(sol.t_events[0][0])
+            t = np.arange(0.0, t_stop + 0.02, dt)
+            s, v = np.where(t < t_stop, sol.sol(np.minimum(t, t_stop)), sol.sol(t_stop)[:, None])
+            v = np.where(t < t_stop, v, 0.0)
+            a = np.gradient(-v, t)
+            drops.append(DropData(t=t, z=-s, v=-v, a=a, a_smooth=a, diameter=D_B, height=v0**2 / (2 * G),
+                                  impact_speed=v0, final_depth=float(s[-1]), stop_time=t_stop, accel_jump=0.0,
+                                  seed=seed))
+    return drops
+
+
+def test_the_paper_form_recovers_k_and_d1_and_closes_exactly():
+    drops = synthetic_drops(noise=0.0, seeds=(0, 1, 2))
+    law = fit_law(drops, FORM["paper"])
+    p = law.parameters(D_B)
+    assert p["k_over_m"] == pytest.approx(K_OVER_M, rel=0.02)
+    assert p["d1"] == pytest.approx(D1, rel=0.02) and p["entry_speed_ratio"] == 1.0
+    c = closure(drops, FORM["paper"], n_resamples=0)
+    assert c.summary()["final_depth_in_sample"]["max"] < 0.01
+    assert c.summary()["final_depth_out_of_sample"]["max"] < 0.01
+
+
+def test_the_entry_form_recovers_the_entry_loss():
+    law = fit_law(entry_loss_drops(r=0.6, f0=3.0), FORM["paper_entry"])
+    p = law.parameters(D_B)
+    assert p["entry_speed_ratio"] == pytest.approx(0.6, abs=0.01)
+    assert p["F0_over_m"] == pytest.approx(3.0, abs=0.3) and p["k_over_m"] == pytest.approx(K_OVER_M, rel=0.03)
+    assert p["d1"] == pytest.approx(D1, rel=0.03)
+
+
+def test_the_tabulated_law_closes_on_the_law_it_tabulates():
+    drops = entry_loss_drops(r=0.7, f0=2.0)
+    c = closure(drops, FORM["tabulated"], n_resamples=20)
+    s = c.summary()
+    assert s["final_depth_in_sample"]["median"] < 0.02 and s["final_depth_in_sample"]["max"] < 0.06
+    assert c.law.entry_speed_ratio == pytest.approx(0.7, abs=0.05)
+    assert np.all(np.diff(c.law.F_coef) >= -1e-9)  # F/m never falls with depth
+    band = c.profile_ci68
+    assert len(band["F_over_m"][0]) == len(c.law.grid) and band["n_resamples"] == 20
+
+
+def test_the_paper_law_misses_drops_with_an_entry_loss():
+    comp = compare_laws(entry_loss_drops(r=0.6, f0=3.0), n_resamples=0)
+    paper = comp.closures["paper"].summary()["final_depth_in_sample"]["median"]
+    assert paper > 0.1 and comp.best.law.form.name != "paper"
+
+
+def test_law_integration_matches_the_exact_solution_and_is_converged_in_dt():
+    law = FittedLaw(form=FORM["paper"], grid=np.zeros(0), F_coef=np.array([K_OVER_M]),
+                    c_coef=np.array([1 / D1]), entry_speed_ratio=1.0)
+    v0 = np.array([0.0, 1.0, 2.5])
+    got = law.integrate(v0)["final_depth"]
+    exact = [forcelaw.final_depth(v, K_OVER_M, D1) for v in v0]
+    assert got == pytest.approx(exact, rel=1e-3)
+    half = law.integrate(v0, dt=5e-5)["final_depth"]
+    assert half == pytest.approx(got, rel=1e-4)
+
+
+def test_the_written_law_is_integrable_without_bed2d():
+    """forcelaw.json's "law": integrate its tables by the stated rule and get its closure back."""
+    drops = entry_loss_drops(r=0.65, f0=2.0)
+    written = compare_laws(drops, n_resamples=0).to_json(D_B)["law"]
+    depth, F, c, r = (np.array(written[k]) for k in ("depth", "F_over_m", "c", "entry_speed_ratio"))
+
+    def final_depth(v0):
+        def rhs(t, y):  # s, v; np.interp is linear between points and constant beyond the ends
+            return [y[1], G - np.interp(y[0], depth, F) - np.interp(y[0], depth, c) * y[1] ** 2]
+
+        def stop(t, y):
+            return y[1]
+        stop.terminal, stop.direction = True, -1
+        sol = solve_ivp(rhs, (0, 5.0), [0.0, float(r) * v0 + 1e-9], events=stop, max_step=1e-4, rtol=1e-9)
+        return sol.y[0, -1]
+    err = np.array([final_depth(d.impact_speed) / d.final_depth - 1 for d in drops])
+    assert np.median(np.abs(err)) == pytest.approx(written["closure"]["final_depth_median"], abs=2e-3)
+    assert written["closure"]["n_drops"] == len(drops)
+    assert written["units"] == {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1"}
+
+
+def test_entry_transient_reads_the_speed_lost_at_contact():
+    dt, v0 = 1e-4, 2.0
+    t = np.arange(-0.001, 0.05, dt)
+    v = np.where(t < 0, v0, np.where(t < 0.002, v0 - 0.4 * v0 * t / 0.002, 0.6 * v0 * (1 - (t - 0.002) / 0.048)))
+    s = np.cumsum(v) * dt
+    s -= s[np.searchsorted(t, 0)]
+    a = -np.gradient(v, t)  # z is up: slowing on the way down is an upward acceleration
+    d = DropData(t=t, z=-s, v=-v, a=a, a_smooth=a, diameter=D_B, height=v0**2 / (2 * G), impact_speed=v0,
+                 final_depth=float(s[-1]), stop_time=0.05, accel_jump=0.0, seed=0)
+    e = entry_transient(d)
+    assert e.speed_ratio == pytest.approx(0.6, abs=0.03)
+    assert e.duration == pytest.approx(0.002, abs=0.0008)
+    assert e.peak == pytest.approx(0.4 * v0 / 0.002 + G, rel=0.05)
+    rest = entry_transient(DropData(t=t, z=0 * t, v=0 * t, a=0 * t, a_smooth=0 * t, diameter=D_B, height=0.0,
+                                    impact_speed=0.0, final_depth=0.0, stop_time=0.0, accel_jump=0.0, seed=0))
+    assert math.isnan(rest.speed_ratio)
