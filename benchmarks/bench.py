@@ -424,7 +424,7 @@ def wide_freeze_lever(cfg, factor: float = 2.0, reaches=(3.0, FREEZE_REACH)) -> 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce` (about 3 minutes)")
+    ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce`, fresh and cached (about 8 minutes)")
     ap.add_argument("--scaling", action="store_true", help="step cost against grain count (about 2 minutes)")
     ap.add_argument("--sweep", action="store_true", help="sweep throughput, 1 and 2 workers and Dask (2 minutes)")
     ap.add_argument("--levers", action="store_true", help="hash vs tree, freezing far grains (about 9 minutes)")

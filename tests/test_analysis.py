@@ -174,8 +174,14 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
     lo, hi = j["drag"]["c_ci68"]
     assert 0 < lo <= res.c <= hi and res.k_over_m_ci68[0] <= res.k_over_m <= res.k_over_m_ci68[1]
     assert f"| drag length d1 | {res.drag_length * 1e2:.3g} cm |" in paths["summary.md"].read_text()
-    for name in ("figure1.png", "figure2.png", "figure3.png"):
+    for name in ("figure1.png", "figure2.png", "figure3.png", "figure4.png"):
         assert paths[name].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the closed law: in the file, with the closure summary.md states
+    law = j["law"]
+    assert law["depth"][0] == 0 and len(law["depth"]) == len(law["F_over_m"]) == len(law["c"])
+    assert 0 < law["entry_speed_ratio"] <= 1 and set(j["laws"]) == {"tabulated", "paper", "paper_entry"}
+    assert f"{law['closure']['final_depth_median']:.1%}" in paths["summary.md"].read_text()
+    assert len(j["entry_transient"]["per_speed"]) == 6
     for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
         assert (tmp_path / csv_name).exists()
     # a second run computes nothing and gives the same numbers

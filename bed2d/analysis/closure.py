@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -37,8 +38,9 @@ PATH_STEP = 0.01
 SAMPLE_STEP = 0.05
 """Depth between the energy samples each drop contributes to the fit, in D_b."""
 GRID_STEP = 0.25
-"""Spacing of the tabulated law's depth grid, in D_b: coarser than the force chains' scale (a grain,
-0.125 D_b), and its out-of-sample closure matches the in-sample one (no overfit)."""
+"""Spacing of the tabulated law's depth grid, in D_b: two grains. The default's drops do not resolve
+it: leaving one bed out, the tabulated law closes no better than F0 + k s with one c
+(docs/validation.md, section 7), so a finer grid would fit noise."""
 LAW_DT = 1e-4
 """Time step [s] of the law's integration (RK4), the simulation's own; halving it moves a final depth
 by under 1e-4 relative (tested)."""
@@ -79,7 +81,8 @@ FORMS = (
     LawForm("paper", "the paper's k|z| and one d1 (r = 1)", "paper", False),
     LawForm("paper_entry", "F0 + k|z|, one d1, entry ratio r", "linear", True),
 )
-"""The forms compared; the first is the law forcelaw.json carries."""
+"""The forms compared. forcelaw.json's "law" is the one that closes best out of sample; the first's
+depth grid carries every form's tables."""
 
 
 def hat_basis(s: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -367,23 +370,28 @@ class LawComparison:
             return out if math.isfinite(out) else s["final_depth_in_sample"]["median"]
         return min(self.closures.values(), key=key)
 
+    @cached_property
+    def written(self) -> tuple[FittedLaw, np.ndarray]:
+        """The best law as forcelaw.json writes it (tables on the tabulated grid), and the relative errors
+        of the final depths that integrating those tables gives: what anyone reading the file gets."""
+        best = self.best
+        table = best.law.as_table(self.closures[FORMS[0].name].law.grid)
+        caps = {"s_max": 3 * float(best.final_depth.max()) + best.diameter}
+        return table, table.integrate(best.impact_speed, **caps)["final_depth"] / best.final_depth - 1
+
     def to_json(self, diameter: float) -> dict:
         """forcelaw.json's "law" (the best form, as tables on the tabulated grid) and "laws" (each form)."""
         grid = self.closures[FORMS[0].name].law.grid
-        best = self.best
         laws = {}
         for name, c in self.closures.items():
             laws[name] = {**c.law.to_json(diameter, grid), "parameters": c.law.parameters(diameter),
                           "closure": c.summary(), "profile_ci68": c.profile_ci68}
-        # the law as written: integrated from its tables, which anyone reading the file would do
-        table = best.law.as_table(grid)
-        caps = {"s_max": 3 * float(best.final_depth.max()) + diameter}
-        written = table.integrate(best.impact_speed, **caps)["final_depth"] / best.final_depth - 1
-        return {"law": {**table.to_json(diameter), "fitted_form": best.law.form.name,
-                        "closure": {"final_depth_median": stats_of(written)["median"],
-                                    "final_depth_max": stats_of(written)["max"],
-                                    "final_depth_out_of_sample": best.summary()["final_depth_out_of_sample"],
-                                    "n_drops": len(written)}},
+        table, errors = self.written
+        inside = stats_of(errors)
+        return {"law": {**table.to_json(diameter), "fitted_form": self.best.law.form.name,
+                        "closure": {"final_depth_median": inside["median"], "final_depth_max": inside["max"],
+                                    "final_depth_out_of_sample": self.best.summary()["final_depth_out_of_sample"],
+                                    "n_drops": len(errors)}},
                 "laws": laws}
 
 

@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 
 from ..analysis import PAPER_3D, AnalysisError, ForceLawResult
+from ..analysis.closure import stats_of
 from ..analysis.transient import DEFINITION as TRANSIENT_DEFINITION
 from ..analysis.trends import scatter_text
 from ..record import Run, atomic_write, nan_to_none
@@ -151,7 +152,7 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
 def closure_headline(res: ForceLawResult) -> str:
     """One line: how well the best closed law gives back the final depths (the headline of reports)."""
     best = res.closure.best.summary()
-    inside, out = best["final_depth_in_sample"], best["final_depth_out_of_sample"]
+    inside, out = stats_of(res.closure.written[1]), best["final_depth_out_of_sample"]  # as forcelaw.json's law
     paper = res.closure.closures["paper"].summary()["final_depth_in_sample"]
     text = (f"closure: the law '{res.closure.best.law.form.name}' gives back the final depths to "
             f"{inside['median']:.1%} median, {inside['max']:.1%} worst")

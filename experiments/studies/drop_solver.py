@@ -25,7 +25,8 @@ are kept, so a second run only adds what is missing (and a run with other
 --depths only analyses again). Cost per drop, measured at 15 iterations
 (4.3 s): 1.8x at 30 iterations, 2.7x at 60 (the default), 5.2x at 120, 3.7x at
 dt = 2.5e-5 s with 15; 128 drops at 60 iterations take about 13 minutes on 2
-cores, and the dt_5e-5 arm (at the default 60 iterations) about twice that.
+cores in an 8 D_b box and 3-4 times that in the default 16 D_b box, and the
+dt_5e-5 arm (at the default 60 iterations) about twice that.
 """
 
 from __future__ import annotations
