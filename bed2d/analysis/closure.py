@@ -107,20 +107,14 @@ class FittedLaw:
     entry_speed_ratio: float  # r
 
     def F_over_m(self, s) -> np.ndarray:
-        """F(s)/m [m/s^2]; the hat coefficients are the table's values, so np.interp is the law itself."""
+        """F(s)/m [m/s^2]."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        if self.form.kind == "tabulated":
-            return np.interp(s, self.grid, self.F_coef)
-        if self.form.kind == "linear":
-            return self.F_coef[0] + self.F_coef[1] * s
-        return self.F_coef[0] * s
+        return self._evaluators()[0](s) + np.zeros_like(s)
 
     def c(self, s) -> np.ndarray:
         """c(s) [1/m]."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        if self.form.kind == "tabulated":
-            return np.interp(s, self.grid, self.c_coef)
-        return np.full_like(s, self.c_coef[0])
+        return self._evaluators()[1](s) + np.zeros_like(s)
 
     def integrate(self, v0, t_out=None, dt: float = LAW_DT, t_max: float = 2.0,
                   s_max: float = math.inf) -> dict[str, np.ndarray]:
@@ -165,7 +159,8 @@ class FittedLaw:
         return {"final_depth": s, "stop_time": t_stop, "z": z_out}
 
     def _evaluators(self):
-        """F/m and c as fast functions of depth arrays (the integration's inner loop)."""
+        """F/m and c as fast functions of depth arrays (the integration's inner loop). A tabulated law's
+        hat coefficients are its table's values, so np.interp is the law itself."""
         grid, Fc, cc = self.grid, self.F_coef, self.c_coef
         if self.form.kind == "tabulated":
             return (lambda s: np.interp(s, grid, Fc)), (lambda s: np.interp(s, grid, cc))

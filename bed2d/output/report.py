@@ -192,9 +192,11 @@ def closure_lines(res: ForceLawResult) -> list[str]:
 
 
 def transient_lines(res: ForceLawResult) -> list[str]:
-    V, tc, D = res.V_c, res.T_c, res.diameter
+    V, D = res.V_c, res.diameter
     lines = ["## The entry transient", "", "Per impact speed, mean ± error over the drops at it "
-             f"(bed2d.analysis.transient: {TRANSIENT_DEFINITION}).", "",
+             f"(bed2d.analysis.transient: {TRANSIENT_DEFINITION}). The speed ratio is what converges; the "
+             "peak doubles when dt halves, and the duration and depth follow it (docs/validation.md, "
+             "section 2).", "",
              "| v0/V_c | drops | speed ratio | duration [ms] | depth / D_b | peak a+g [g] |", "|---|---|---|---|---|---|"]
     for row in res.entry_transient:
         if not math.isfinite(row["speed_ratio"]):
