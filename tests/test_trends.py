@@ -1,7 +1,7 @@
 """The physics trend suite: `bed2d check` on the default configuration, one test per trend.
 
 The drops (`bed2d check`'s default set: 6 bed realizations x 8 impact speeds, about
-12 minutes on 2 cores) are computed once per test session through the command line,
+10 minutes on 2 cores) are computed once per test session through the command line,
 exactly as a user's CI would.
 """
 
