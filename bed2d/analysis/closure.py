@@ -273,6 +273,7 @@ class Closure:
     stop_time_error: np.ndarray        # in sample
     z_rms: np.ndarray                  # rms of z_law(t) - z(t) over each drop's motion [m], in sample
     diameter: float                    # D_b [m]
+    caps: dict                         # t_max, s_max: where a law that never stops is cut
     profile_ci68: dict = field(default_factory=dict)  # F_over_m, c, r: 16th and 84th percentiles over realizations
 
     def summary(self) -> dict:
@@ -317,7 +318,7 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     res = Closure(law=law, impact_speed=v0, final_depth=measured,
                   depth_error=pred["final_depth"] / measured - 1, depth_error_out=out,
                   stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(law, drops, caps),
-                  diameter=drops[0].diameter)
+                  diameter=drops[0].diameter, caps=caps)
     if len(unique) >= 3 and n_resamples:
         res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed)
     return res
@@ -345,7 +346,8 @@ def _profile_band(drops, paths, form, grid, seeds, unique, n, seed) -> dict:
         F.append(law.F_over_m(grid if len(grid) else np.zeros(1)))
         c.append(law.c(grid if len(grid) else np.zeros(1)))
         r.append(law.entry_speed_ratio)
-    band = lambda x: np.percentile(np.array(x), [16, 84], axis=0).tolist()  # noqa: E731
+    def band(x):
+        return np.percentile(np.array(x), [16, 84], axis=0).tolist()
     return {"F_over_m": band(F), "c": band(c), "entry_speed_ratio": band(r), "n_resamples": n}
 
 
@@ -371,8 +373,7 @@ class LawComparison:
         of the final depths that integrating those tables gives: what anyone reading the file gets."""
         best = self.best
         table = best.law.as_table(self.closures[FORMS[0].name].law.grid)
-        caps = {"s_max": 3 * float(best.final_depth.max()) + best.diameter}
-        return table, table.integrate(best.impact_speed, **caps)["final_depth"] / best.final_depth - 1
+        return table, table.integrate(best.impact_speed, **best.caps)["final_depth"] / best.final_depth - 1
 
     def to_json(self, diameter: float) -> dict:
         """forcelaw.json's "law" (the best form, as tables on the tabulated grid) and "laws" (each form)."""
