@@ -1,0 +1,434 @@
+"""LAMMPS's soft-sphere DEM on a bed2d bed: the contact law, the input scripts, the runs and their records.
+
+Everything LAMMPS-specific of experiments/dem_crosscheck.py. LAMMPS comes from the ``lammps`` pip
+package (``pip install -e '.[dem]'``) and runs as its own executable; bed2d never imports this.
+
+The soft model is ``pair_style granular``: a Hookean normal spring with damping set by a restitution
+(LAMMPS refuses bed2d's 0), a tangential history spring (kt = 2/7 kn) capped by Coulomb friction, no
+rolling resistance; floor and side walls are ``fix wall/gran`` with the same law. The coefficients are
+bed2d's configured ones per pair (bed2d's mixing makes grain-grain, grain-wall and grain-projectile
+exact). Disks are 2D (``fix enforce2d``, ``nve/sphere disc``) with bed2d's areal densities. kn gives a
+largest overlap of ``overlap`` mean grain diameters to a mean grain hit at ``overlap_speed``; the time
+step is 1/30 of the contact time of the two smallest grains, rounded so that bed2d's record interval
+(solver.dt x drop.record_stride) is a whole number of DEM steps.
+
+A drop is recorded as bed2d records one: z of the projectile's bottom above the first-contact height
+of the settled bed (bed2d's own rule, on the DEM's grains), t = 0 at the start of the record interval
+in which it first goes below it, v, a = dv/dt over a record interval, and the run ends once the
+projectile has stayed slower than drop.rest_speed for drop.rest_time (checked every REST_CHECK), or
+at drop.max_time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+from scipy.spatial import cKDTree
+
+import bed2d
+from bed2d.record import Run, Trajectory, atomic_write
+from bed2d.sim.bed import Bed, with_stats
+from bed2d.sim.drop import impact_setup
+from bed2d.sim.world import projectile_mass
+from bed2d.spec import G, Config, ConfigError
+
+ENGINE = "lammps"
+KT_OVER_KN = 2 / 7
+STEPS_PER_CONTACT = 30
+SETTLE_CHECK = 1e-3
+"""Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
+REST_CHECK = 5e-4
+"""Simulated time [s] between the DEM's checks of the projectile's speed during the drop."""
+CONTACT_GAP = 1e-3
+"""Two disks touch when their gap is below this fraction of the mean grain diameter (both engines)."""
+@dataclass(frozen=True)
+class SoftModel:
+    """The DEM's contact law and time step, from a bed2d configuration (SI units)."""
+
+    kn: float            # normal stiffness [N/m]
+    kt: float            # tangential stiffness [N/m]
+    restitution: float   # normal coefficient of restitution
+    dt: float            # DEM time step [s]
+    record_every: int    # DEM steps per bed2d record interval
+
+    @classmethod
+    def for_config(cls, cfg: Config, overlap: float, overlap_speed: float, stiffness: float,
+                   restitution: float) -> "SoftModel":
+        bed = cfg.bed
+        areal = bed.grain_density * bed.thickness
+        mean_mass = areal * math.pi * bed.grain_diameter ** 2 / 4
+        kn = stiffness * mean_mass * overlap_speed ** 2 / (overlap * bed.grain_diameter) ** 2
+        small = areal * math.pi * bed.min_grain_diameter ** 2 / 4
+        contact_time = math.pi * math.sqrt(small / 2 / kn)
+        record = cfg.solver.dt * cfg.drop.record_stride
+        every = max(1, math.ceil(record / (contact_time / STEPS_PER_CONTACT)))
+        return cls(kn=kn, kt=KT_OVER_KN * kn, restitution=restitution, dt=record / every, record_every=every)
+
+
+
+def lammps_binary() -> tuple[list[str], dict]:
+    """The command that runs LAMMPS's executable and its environment, or a one-line error."""
+    try:
+        import lammps  # noqa: F401 -- only to find the package
+    except ImportError:
+        raise ConfigError("lammps: not installed (pip install -e '.[dem]')") from None
+    lmp = Path(lammps.__file__).parent / "lmp"
+    venv_lib = Path(sys.prefix) / "lib"
+    env = {**os.environ, "LD_LIBRARY_PATH": f"{venv_lib}:{os.environ.get('LD_LIBRARY_PATH', '')}",
+           "OMP_NUM_THREADS": "1"}
+    if not lmp.exists():
+        raise ConfigError(f"lammps: no executable at {lmp}")
+    return [str(lmp)], env
+
+
+def run_lammps(script: str, folder: Path, ranks: int, log_name: str) -> float:
+    """Run one LAMMPS input in ``folder``; returns the wall time [s]. A failure is one line with the log's error."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{log_name}.in").write_text(script)
+    cmd, env = lammps_binary()
+    if ranks > 1:
+        cmd = [str(Path(sys.prefix) / "bin" / "mpirun"), "-np", str(ranks), *cmd]
+    start = time.perf_counter()
+    proc = subprocess.run([*cmd, "-in", f"{log_name}.in", "-log", f"{log_name}.log", "-screen", "none"],
+                          cwd=folder, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if proc.returncode != 0:
+        log = (folder / f"{log_name}.log").read_text() if (folder / f"{log_name}.log").exists() else ""
+        errors = [ln for ln in (log + proc.stderr + proc.stdout).splitlines() if "ERROR" in ln]
+        raise RuntimeError(f"LAMMPS failed in {folder}: {errors[-1] if errors else proc.stderr.strip()[-300:]}")
+    return wall
+
+
+def box_height(cfg: Config) -> float:
+    """Height [m] of the DEM's box: the bed, the projectile above it and room to spare."""
+    return 1.5 * cfg.bed.fill_depth + 2 * cfg.projectile.diameter + 0.1 * cfg.bed.width
+
+
+def contact_law(model: SoftModel, friction: float) -> str:
+    return (f"hooke {model.kn:.10g} {model.restitution:g} tangential linear_history {model.kt:.10g} 1.0 "
+            f"{friction:g} damping coeff_restitution")
+
+
+def pair_coefficients(cfg: Config, model: SoftModel) -> str:
+    bed, proj = cfg.bed, cfg.projectile
+    return (f"pair_coeff 1 1 {contact_law(model, bed.friction)}\n"
+            f"pair_coeff 1 2 {contact_law(model, proj.friction)}\n"
+            f"pair_coeff 2 2 {contact_law(model, proj.friction)}\n")
+
+
+def walls(cfg: Config, model: SoftModel) -> str:
+    """Floor and side walls. Defined once with these IDs: a wall fix made anew forgets its contacts'
+    tangential springs (a read_restart restores them into a fix of the same ID)."""
+    wall = contact_law(model, cfg.bed.wall_friction)
+    return (f"fix walls all wall/gran granular {wall} xplane 0.0 {cfg.bed.width:.10g}\n"
+            f"fix floor all wall/gran granular {wall} yplane 0.0 NULL\n")
+
+
+def common_setup(cfg: Config, model: SoftModel, mover: str) -> str:
+    """Pair style, neighbours, walls, gravity and integration: issued before settling and again after
+    read_restart (LAMMPS restores a granular pair style with a zero cutoff otherwise)."""
+    skin = 0.2 * cfg.bed.min_grain_diameter
+    return f"""
+pair_style granular
+{pair_coefficients(cfg, model)}{walls(cfg, model)}neighbor {skin:.6g} multi
+comm_modify mode multi vel yes
+neigh_modify delay 0
+fix gravity all gravity {G} vector 0 -1 0
+fix move {mover} nve/sphere disc
+fix flat all enforce2d
+timestep {model.dt:.10g}
+"""
+
+
+def touching_radii(bed: Bed) -> np.ndarray:
+    """The bed's radii [m], each made smaller by the least (in total area) that leaves no overlap.
+
+    bed2d's rigid contacts rest at overlaps of up to the collision slop (the median is 0.03 % of a
+    diameter, the largest 1 %): springs that stiff would release that as a jump of the whole bed.
+    Shrinking is a linear programme: r_i - s_i, with s_i + s_j >= overlap_ij for every pair and
+    s_i >= the overlap with a wall, minimizing sum r_i s_i. Every contact is kept, at zero overlap.
+    """
+    r, p, width = bed.radius, bed.position, bed.spec.width
+    pairs = cKDTree(p).query_pairs(2 * r.max(), output_type="ndarray")
+    i, j = pairs.T
+    overlap = r[i] + r[j] - np.hypot(*(p[i] - p[j]).T)
+    touch = overlap > 0
+    i, j, overlap = i[touch], j[touch], overlap[touch]
+    wall = np.concatenate([r - p[:, 0], r - (width - p[:, 0]), r - p[:, 1]])
+    grain = np.tile(np.arange(len(r)), 3)
+    on_wall = wall > 0
+    n_pairs, n_walls = len(overlap), int(on_wall.sum())
+    rows = np.concatenate([np.arange(n_pairs), np.arange(n_pairs), n_pairs + np.arange(n_walls)])
+    cols = np.concatenate([i, j, grain[on_wall]])
+    a = sparse.csr_matrix((-np.ones(len(rows)), (rows, cols)), shape=(n_pairs + n_walls, len(r)))
+    res = linprog(c=r, A_ub=a, b_ub=-np.concatenate([overlap, wall[on_wall]]), bounds=(0, None), method="highs")
+    if res.status != 0:
+        raise RuntimeError(f"shrinking the bed's grains to touch failed: {res.message}")
+    return r - res.x
+
+
+def write_bed_data(path: Path, bed: Bed, cfg: Config) -> dict:
+    """The bed2d bed as a LAMMPS data file (atom_style sphere: id type diameter density x y z), its grains
+    made to touch without overlap (:func:`touching_radii`); returns what that changed."""
+    radius = touching_radii(bed)
+    rows = [f"{i + 1} 1 {2 * r:.12g} 1.0 {x:.12g} {y:.12g} 0.0"
+            for i, (r, (x, y)) in enumerate(zip(radius, bed.position))]
+    half = cfg.bed.grain_diameter
+    text = (f"bed2d bed, seed {cfg.bed.seed}\n\n{bed.n_grains} atoms\n2 atom types\n\n"
+            f"0.0 {cfg.bed.width:.12g} xlo xhi\n0.0 {box_height(cfg):.12g} ylo yhi\n{-half:g} {half:g} zlo zhi\n\n"
+            "Atoms # sphere\n\n" + "\n".join(rows) + "\n")
+    path.write_text(text)
+    shrink = bed.radius - radius
+    return {"area_change": float((radius ** 2).sum() / (bed.radius ** 2).sum() - 1),
+            "largest_shrink": float(shrink.max() / (2 * bed.radius[shrink.argmax()])),
+            "median_shrink": float(np.median(shrink / (2 * bed.radius)))}
+
+
+def settle_script(cfg: Config, model: SoftModel, ranks: int) -> str:
+    """Settle the imported bed under the DEM's contacts until the fastest grain is slower than settle_speed."""
+    bed = cfg.bed
+    areal = bed.grain_density * bed.thickness
+    check = max(1, round(SETTLE_CHECK / model.dt))
+    most = math.ceil(bed.max_settle_time / model.dt)
+    return f"""units si
+dimension 2
+atom_style sphere
+boundary f f p
+atom_modify map array
+newton off
+{"processors * 1 1" if ranks > 1 else ""}
+read_data bed.data
+set type 1 density/disc {areal:.10g}
+# the projectile waits, held still, at the top of the box (LAMMPS cannot add atoms after read_restart)
+create_atoms 2 single {cfg.bed.width / 2:.12g} {box_height(cfg) - cfg.projectile.diameter:.12g} 0.0
+set type 2 diameter {cfg.projectile.diameter:.10g}
+set type 2 density/disc {areal * cfg.projectile.density / bed.grain_density:.10g}
+group grains type 1
+{common_setup(cfg, model, "grains")}
+variable speed atom sqrt(vx*vx+vy*vy)
+compute vmax all reduce max v_speed
+thermo_style custom step time c_vmax
+thermo {check}
+run {check}
+label settle
+run {check}
+if "$(c_vmax) > {bed.settle_speed:g} && $(step) < {most}" then "jump SELF settle"
+print "SETTLED $(step) $(time:%.10g) $(c_vmax:%.6g)"
+write_dump all custom settled.dump id type radius x y vx vy omegaz modify format float %.12g
+write_restart settled.restart
+"""
+
+
+def drop_script(cfg: Config, model: SoftModel, ranks: int, start: tuple[float, float], speed: float,
+                n_grains: int) -> str:
+    """Read the settled bed, add the projectile at ``start`` moving down at ``speed``; record every record
+    interval; stop once it has rested for rest_time after touching, or at max_time."""
+    proj, drop = cfg.projectile, cfg.drop
+    chunk = max(1, round(REST_CHECK / model.dt))
+    rest_chunks = math.ceil(drop.rest_time / (chunk * model.dt))
+    most = math.ceil(drop.max_time / model.dt)
+    pid = n_grains + 1
+    x0, y0 = start
+    return f"""units si
+dimension 2
+atom_style sphere
+boundary f f p
+atom_modify map array
+newton off
+{"processors * 1 1" if ranks > 1 else ""}
+read_restart settled.restart
+group projectile id {pid}
+set group projectile x {x0:.12g} y {y0:.12g}
+velocity projectile set 0.0 {-speed:.12g} 0.0
+{common_setup(cfg, model, "all")}
+reset_timestep 0
+variable t equal time
+variable py equal y[{pid}]
+variable pvy equal vy[{pid}]
+variable pfy equal fy[{pid}]
+variable pspeed equal sqrt(vx[{pid}]^2+vy[{pid}]^2)
+fix record all print {model.record_every} "${{t}} ${{py}} ${{pvy}} ${{pfy}}" file trajectory.txt screen no title "t y vy fy"
+thermo_style custom step time v_py v_pvy
+thermo {chunk}
+variable touched equal 0
+variable rested equal 0
+label drop
+run {chunk} pre no post no
+if "${{py}} < {y0 - 1e-9:.12g}" then "variable touched equal 1"
+if "${{touched}} == 1 && ${{pspeed}} < {drop.rest_speed:g}" then "variable rested equal $(v_rested+1)" else "variable rested equal 0"
+if "${{rested}} < {rest_chunks} && $(step) < {most}" then "jump SELF drop"
+print "DONE $(step) ${{rested}}"
+"""
+
+
+def dem_bed(cfg: Config, folder: Path) -> Bed:
+    """The DEM's settled bed as a bed2d Bed (for its surface, statistics and the impact setup)."""
+    lines = (folder / "settled.dump").read_text().splitlines()
+    start = lines.index(next(ln for ln in lines if ln.startswith("ITEM: ATOMS"))) + 1
+    data = np.loadtxt(lines[start:], ndmin=2)
+    data = data[np.argsort(data[:, 0])]
+    data = data[data[:, 1] == 1]  # the grains; the projectile waits at the top
+    meta = json.loads((folder / "settle.json").read_text())
+    n = len(data)
+    bed = Bed(spec=cfg.bed, solver=cfg.solver, radius=data[:, 2], position=data[:, 3:5], angle=np.zeros(n),
+              velocity=data[:, 5:7], angular_velocity=data[:, 7], settle_time=meta["settle_time"],
+              settle_wall_time=meta["wall_time"], settled=meta["settled"])
+    return with_stats(bed)
+
+
+def settle_dem(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> Bed:
+    """The DEM's bed for cfg's seed, settled once and kept in ``folder``."""
+    if not (folder / "settle.json").exists():
+        bed, _ = bed2d.get_bed(cfg.bed, cfg.solver)
+        folder.mkdir(parents=True, exist_ok=True)
+        shrunk = write_bed_data(folder / "bed.data", bed, cfg)
+        wall = run_lammps(settle_script(cfg, model, ranks), folder, ranks, "settle")
+        line = next(ln for ln in (folder / "settle.log").read_text().splitlines() if ln.startswith("SETTLED"))
+        _, step, t, vmax = line.split()
+        meta = {"settle_time": float(t), "max_grain_speed": float(vmax), "wall_time": wall,
+                "settled": float(vmax) <= cfg.bed.settle_speed, "kn": model.kn, "dt": model.dt, "ranks": ranks,
+                "radii_made_to_touch": shrunk}
+        with atomic_write(folder / "settle.json") as fh:
+            fh.write(json.dumps(meta, indent=2) + "\n")
+    return dem_bed(cfg, folder)
+
+
+def dem_trajectory(cfg: Config, folder: Path, surface: float, speed0: float) -> Trajectory:
+    """The DEM record as a bed2d Trajectory: z of the projectile's bottom above the surface, t = 0 at contact."""
+    data = np.loadtxt(folder / "trajectory.txt", skiprows=1, ndmin=2)
+    t, y, v, fy = data.T
+    radius = cfg.projectile.diameter / 2
+    mass = projectile_mass(cfg.bed, cfg.projectile)
+    z = y - radius - surface
+    step = t[1] - t[0]
+    a = np.diff(np.concatenate([[-speed0], v])) / step
+    below = np.nonzero(z < 0)[0]
+    t_contact = t[below[0] - 1] if len(below) and below[0] > 0 else 0.0
+    return Trajectory(t=t - t_contact, z=z, v=v, a=a, f_contact=fy + mass * G, x=np.zeros_like(t), mass=mass,
+                      diameter=cfg.projectile.diameter, height=cfg.drop.height, rest_speed=cfg.drop.rest_speed,
+                      smoothing_time=cfg.drop.smoothing_time, status="ok")
+
+
+def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: int) -> Path:
+    """One DEM drop on the bed settled in ``bed_folder``; the run is saved in ``out``."""
+    bed = dem_bed(cfg, bed_folder)
+    x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
+    work = out / "lammps"
+    work.mkdir(parents=True, exist_ok=True)
+    for name in ("settled.restart",):
+        shutil.copyfile(bed_folder / name, work / name)
+    script = drop_script(cfg, model, ranks, (x0, bottom0 + cfg.projectile.diameter / 2), speed0, bed.n_grains)
+    wall = run_lammps(script, work, ranks, "drop")
+    traj = dem_trajectory(cfg, work, surface, speed0)
+    log = (work / "drop.log").read_text()
+    done = next(ln for ln in log.splitlines() if ln.startswith("DONE")).split()
+    rest_chunks = math.ceil(cfg.drop.rest_time / (max(1, round(REST_CHECK / model.dt)) * model.dt))
+    status = "ok" if int(done[2]) >= rest_chunks else "time_limit"
+    traj = replace(traj, status=status, a_smooth=None)
+    stats = {**bed.stats, "engine": ENGINE, "kn": model.kn, "kt": model.kt, "restitution": model.restitution,
+             "dem_dt": model.dt, "ranks": ranks, "coordination": coordination(bed)}
+    (work / "settled.restart").unlink()
+    Run(config=cfg, trajectory=traj, bed_stats=stats, wall_time=wall, steps=int(done[1])).save(out)
+    return out
+
+
+def drop_bed2d(cfg: Config, out: Path) -> Path:
+    bed, _ = bed2d.get_bed(cfg.bed, cfg.solver)
+    run = bed2d.drop(bed, cfg)
+    run.bed_stats.update(engine="bed2d", coordination=coordination(bed))
+    return run.save(out)
+
+
+def coordination(bed: Bed) -> float:
+    """Mean contacts per grain in the bulk (3 grain diameters from walls, floor and surface)."""
+    d = bed.spec.grain_diameter
+    tree = cKDTree(bed.position)
+    pairs = tree.query_pairs(2 * bed.radius.max() + CONTACT_GAP * d, output_type="ndarray")
+    i, j = pairs.T
+    gap = np.hypot(*(bed.position[i] - bed.position[j]).T) - bed.radius[i] - bed.radius[j]
+    touching = pairs[gap < CONTACT_GAP * d]
+    count = np.bincount(touching.ravel(), minlength=bed.n_grains)
+    x, y = bed.position.T
+    margin = 3 * d
+    bulk = (x > margin) & (x < bed.spec.width - margin) & (y > margin) & (y < bed.stats["surface_height"] - margin)
+    return float(count[bulk].mean())
+
+
+def speed_label(speed: float) -> str:
+    return f"speed-{speed:g}"
+
+
+def height_for(speed: float, cfg: Config) -> float:
+    """Free-fall height [m] that gives an impact speed of ``speed`` sqrt(g D_b)."""
+    return speed ** 2 * cfg.projectile.diameter / 2
+
+
+def task(kind: str, cfg: Config, model: SoftModel | None, bed_folder: Path | None, out: Path, ranks: int) -> str:
+    """One drop (run in a worker process); returns a line for the log."""
+    start = time.perf_counter()
+    if kind == "bed2d":
+        drop_bed2d(cfg, out)
+    else:
+        drop_dem(cfg, model, bed_folder, out, ranks)
+    return f"{kind} seed {cfg.bed.seed} h={cfg.drop.height:.4g} m: {time.perf_counter() - start:.0f} s"
+
+
+def engine_folder(stiffness: float) -> str:
+    """Where the DEM's runs go: lammps, or lammps_stiffness_X for kn X times the default's."""
+    return ENGINE if stiffness == 1 else f"{ENGINE}_stiffness_{stiffness:g}"
+
+
+def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> str:
+    bed = settle_dem(cfg, model, folder, ranks)
+    return (f"DEM bed seed {cfg.bed.seed}: {bed.n_grains} grains, settled in {bed.settle_time * 1e3:.0f} ms "
+            f"(fastest grain {bed.stats['max_grain_speed']:.2g} m/s)")
+
+
+def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: Path, stiffness: float,
+                   jobs: int, ranks: int) -> list[str]:
+    """Every drop of seeds x speeds in each engine that ``out`` does not hold yet; returns the failures.
+
+    The DEM beds are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
+    """
+    dem = engine_folder(stiffness)
+    todo = []
+    for seed in seeds:
+        for speed in speeds:
+            cfg = base.replace(bed={"seed": seed}, drop={"height": height_for(speed, base)})
+            for engine in engines:
+                folder = out / ("bed2d" if engine == "bed2d" else dem) / f"seed-{seed}" / speed_label(speed)
+                if not (folder / "run.json").exists():
+                    todo.append((engine, cfg, model, out / dem / f"seed-{seed}" / "bed", folder, ranks))
+    failures = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for seed in sorted({job[1].bed.seed for job in todo}):
+            bed2d.get_bed(base.replace(bed={"seed": seed}).bed, base.solver)  # settled once, then cached
+        beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
+        waits = [pool.submit(bed_task, job[1].replace(drop={"height": 0.0}), model, job[3], ranks)
+                 for job in beds.values()]
+        for f in waits:
+            print(f.result(), flush=True)
+        print(f"{len(todo)} drops to run", flush=True)
+        futures = {pool.submit(task, *job): job for job in todo}
+        for f in as_completed(futures):
+            try:
+                print(f.result(), flush=True)
+            except (RuntimeError, OSError, ValueError) as exc:
+                engine, cfg = futures[f][:2]
+                failures.append(f"{engine} seed {cfg.bed.seed} h={cfg.drop.height:.4g} m: {exc}")
+                print(f"failed: {failures[-1]}", flush=True)
+    return failures
+
+

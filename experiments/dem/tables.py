@@ -1,0 +1,191 @@
+"""The side-by-side of the two engines: tables, the fitted laws term by term, and the figure."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bed2d.record import Run, atomic_write, load_runs
+from bed2d.spec import G
+
+from .soft_sphere import ENGINE
+
+TABLE_COLUMNS = ("engine", "seed", "impact_speed", "final_depth", "stop_time", "peak_decel", "wall_time")
+BED_COLUMNS = ("engine", "seed", "n_grains", "area_fraction", "coordination", "settle_time")
+
+
+
+def engine_runs(out: Path) -> dict[str, list[Run]]:
+    """The runs below ``out``, by engine folder (bed2d, lammps, lammps_stiffness_X)."""
+    found = {}
+    for folder in sorted(p for p in out.iterdir() if p.is_dir()):
+        if folder.name == "bed2d" or folder.name.startswith(ENGINE):
+            try:
+                found[folder.name] = load_runs(folder)
+            except FileNotFoundError:
+                continue
+    return found
+
+
+def table_rows(found: dict[str, list[Run]]) -> tuple[list[dict], list[dict]]:
+    """Rows of dem_crosscheck.csv (one a drop) and of dem_beds.csv (one a bed)."""
+    rows, beds = [], {}
+    for engine, runs in found.items():
+        for run in runs:
+            s = run.summary
+            rows.append({"engine": engine, "seed": run.config.bed.seed, "impact_speed": s.impact_speed,
+                         "final_depth": s.final_depth, "stop_time": s.stop_time, "peak_decel": s.peak_decel,
+                         "wall_time": run.wall_time})
+            stats = run.bed_stats
+            beds[(engine, run.config.bed.seed)] = {
+                "engine": engine, "seed": run.config.bed.seed, "n_grains": stats["n_grains"],
+                "area_fraction": stats["area_fraction"], "coordination": stats.get("coordination", float("nan")),
+                "settle_time": stats["settle_time"]}
+    rows.sort(key=lambda r: (r["engine"], r["seed"], r["impact_speed"]))
+    return rows, sorted(beds.values(), key=lambda b: (b["engine"], b["seed"]))
+
+
+def write_csv(path: Path, columns, rows) -> None:
+    with atomic_write(path) as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
+
+
+def mean_se(x) -> tuple[float, float]:
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) == 0:
+        return float("nan"), float("nan")
+    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
+
+
+def pm(m: float, se: float, digits: int = 3) -> str:
+    """``m +- se``, or ``m`` alone where one realization gives no error."""
+    return f"{m:.{digits}f} +- {se:.{digits}f}" if math.isfinite(se) else f"{m:.{digits}f}"
+
+
+def paired_ratio(rows: list[dict], engine: str, column: str, speed: float) -> tuple[float, float, int]:
+    """Mean and standard error over beds of engine/bed2d for ``column`` at one speed, on the same beds."""
+    def by_seed(name):
+        return {r["seed"]: r[column] for r in rows if r["engine"] == name and math.isclose(r["impact_speed"], speed)}
+    ours, theirs = by_seed("bed2d"), by_seed(engine)
+    ratios = [theirs[s] / ours[s] for s in sorted(set(ours) & set(theirs))]
+    m, se = mean_se(ratios)
+    return m, se, len(ratios)
+
+
+def summary_table(rows: list[dict], beds: list[dict], diameter: float) -> str:
+    """dem_crosscheck.md: per speed and engine, the mean over beds with its standard error, and the
+    ratio to bed2d on the same beds."""
+    vc, tc = math.sqrt(G * diameter), math.sqrt(diameter / G)
+    engines = sorted({r["engine"] for r in rows}, key=lambda e: (e != "bed2d", e))
+    speeds = sorted({round(r["impact_speed"], 9) for r in rows})
+    lines = ["# The same drops in bed2d and in LAMMPS", "",
+             "Means over bed realizations +- their standard error; ratio: engine / bed2d on the same beds.", "",
+             "| v0/V_c | engine | beds | d/D_b | ratio | t_stop/T_c | ratio | peak/g | ratio | wall [s] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for v in speeds:
+        for e in engines:
+            sel = [r for r in rows if r["engine"] == e and math.isclose(r["impact_speed"], v)]
+            if not sel:
+                continue
+            cells = [f"{v / vc:.2f}", e, str(len(sel))]
+            for col, scale in (("final_depth", diameter), ("stop_time", tc), ("peak_decel", G)):
+                m, se = mean_se([r[col] / scale for r in sel])
+                cells.append(pm(m, se))
+                if e == "bed2d":
+                    cells.append("")
+                else:
+                    rm, rse, _ = paired_ratio(rows, e, col, v)
+                    cells.append(pm(rm, rse))
+            cells.append(f"{mean_se([r['wall_time'] for r in sel])[0]:.0f}")
+            lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "| engine | beds | bulk area fraction | coordination number |", "|---|---|---|---|"]
+    for e in engines:
+        sel = [b for b in beds if b["engine"] == e]
+        phi, phi_se = mean_se([b["area_fraction"] for b in sel])
+        z, z_se = mean_se([b["coordination"] for b in sel])
+        lines.append(f"| {e} | {len(sel)} | {pm(phi, phi_se, 4)} | {pm(z, z_se)} |")
+    return "\n".join(lines) + "\n"
+
+
+def law_terms(found: dict[str, list[Run]]) -> str:
+    """The closed laws of both engines, term by term (bed2d.analysis.closure's parametric forms)."""
+    from bed2d.analysis import analyze
+    from bed2d.analysis.closure import compare_laws
+    lines = ["", "## The fitted laws, term by term", "",
+             "| engine | d1/D_b (joint fit) | (k/m)/(g/D_b) | law | F0/(m g) | (k/m)/(g/D_b) | D_b/d1 | r | "
+             "depth error median, max |", "|---|---|---|---|---|---|---|---|---|"]
+    for engine, runs in found.items():
+        try:
+            res = analyze(runs)
+        except Exception as exc:  # too few drops for the decomposition: say so in the table
+            lines.append(f"| {engine} | {exc} |")
+            continue
+        laws = compare_laws(res.drops)
+        d = res.diameter
+        for name in ("paper", "paper_entry"):
+            c = laws.closures[name]
+            p, st = c.law.parameters(d), c.summary()["final_depth_in_sample"]
+            lines.append(f"| {engine} | {res.drag_length / d:.2f} | {res.k_over_m * d / G:.2f} | {name} | "
+                         f"{p.get('F0/(m g)', 0.0):.2f} | {p['(k/m)/(g/D_b)']:.2f} | {p['D_b/d1']:.3f} | "
+                         f"{p['entry_speed_ratio']:.2f} | {100 * st['median']:.1f} %, {100 * st['max']:.1f} % |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(found: dict[str, list[Run]], path: Path) -> None:
+    """Final depth, stop time and peak deceleration against impact speed; z(t) at each speed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    for k, (engine, runs) in enumerate(found.items()):
+        d = runs[0].config.projectile.diameter
+        vc, tc = math.sqrt(G * d), math.sqrt(d / G)
+        speeds = sorted({round(r.summary.impact_speed, 9) for r in runs})
+        for ax, (col, scale, label) in zip(axes.flat, (("final_depth", d, "d / D_b"),
+                                                       ("stop_time", tc, "t_stop / sqrt(D_b/g)"),
+                                                       ("peak_decel", G, "peak deceleration / g"))):
+            stats = [mean_se([getattr(r.summary, col) / scale for r in runs
+                              if math.isclose(r.summary.impact_speed, v)]) for v in speeds]
+            ax.errorbar(np.array(speeds) / vc, [m for m, _ in stats], [se for _, se in stats], marker="os^"[k % 3],
+                        capsize=3, label=engine)
+            ax.set_xlabel("v0 / sqrt(g D_b)")
+            ax.set_ylabel(label)
+        ax = axes[1, 1]
+        for j, v in enumerate(speeds):
+            sel = [r.trajectory for r in runs if math.isclose(r.summary.impact_speed, v)]
+            t = np.linspace(0, max(tr.t[-1] for tr in sel), 400)
+            z = np.mean([np.interp(t, tr.t, tr.z, left=0.0) for tr in sel], axis=0)
+            ax.plot(t / tc, z / d, color=f"C{j}", ls=("-", "--", ":")[k % 3],
+                    label=f"{engine}, {v / vc:.0f} V_c" if k == 0 or j == 0 else None)
+        ax.set_xlabel("t / sqrt(D_b/g)")
+        ax.set_ylabel("z / D_b (mean over beds)")
+    for ax in axes.flat:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_tables(out: Path) -> None:
+    """dem_crosscheck.csv, dem_beds.csv, dem_crosscheck.md and dem_crosscheck.png from every run below ``out``."""
+    found = engine_runs(out)
+    if not found:
+        return
+    rows, beds = table_rows(found)
+    write_csv(out / "dem_crosscheck.csv", TABLE_COLUMNS, rows)
+    write_csv(out / "dem_beds.csv", BED_COLUMNS, beds)
+    diameter = next(iter(found.values()))[0].config.projectile.diameter
+    text = summary_table(rows, beds, diameter) + law_terms(found)
+    with atomic_write(out / "dem_crosscheck.md") as fh:
+        fh.write(text)
+    figure(found, out / "dem_crosscheck.png")
+    print(text)
+    print(f"wrote {out / 'dem_crosscheck.csv'}, dem_beds.csv, dem_crosscheck.md and dem_crosscheck.png")
