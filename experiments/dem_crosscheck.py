@@ -2,7 +2,7 @@
 
     pip install -e '.[dem]'
     python experiments/dem_crosscheck.py [--config FILE] [--set bed.friction=0.3 ...] [--seeds 1 2 3 4]
-        [--speeds 1 3 5 7] [--stiffness 1] [--jobs 2 --ranks 1] [--out experiments/output/dem_crosscheck] [--quick]
+        [--speeds 1 3 5 7] [--stiffness 1] [--kt 0.29] [--restitution 0.1] [--jobs 2 --ranks 1] [--out experiments/output/dem_crosscheck] [--quick]
 
 Both engines drop onto the same grains: bed2d's settled bed for each seed, which the DEM reads, with
 each grain made smaller by the least that removes the rigid contacts' overlaps, and settles again
@@ -21,7 +21,7 @@ import os
 import sys
 from pathlib import Path
 
-from dem.soft_sphere import ENGINE, SoftModel, lammps_binary, run_crosscheck
+from dem.soft_sphere import DEFAULT_MODEL, ENGINE, SoftModel, engine_folder, lammps_binary, run_crosscheck
 from dem.tables import write_tables
 
 from bed2d.spec import G, ConfigError, load_config, quick_config, with_overrides
@@ -32,6 +32,7 @@ def check_args(args) -> None:
     rules = [("--overlap", args.overlap, 0 < args.overlap < 0.2, "must be in (0, 0.2)"),
              ("--overlap-speed", args.overlap_speed, args.overlap_speed > 0, "must be > 0 [sqrt(g D_b)]"),
              ("--stiffness", args.stiffness, args.stiffness > 0, "must be > 0"),
+             ("--kt", args.kt, args.kt > 0, "must be > 0"),
              ("--restitution", args.restitution, 0 < args.restitution <= 1, "must be in (0, 1] (LAMMPS refuses 0)"),
              ("--jobs", args.jobs, args.jobs >= 1, "must be >= 1"), ("--ranks", args.ranks, args.ranks >= 1, "must be >= 1"),
              ("--speeds", args.speeds, all(0 <= s <= 20 for s in args.speeds), "each must be in [0, 20] [sqrt(g D_b)]"),
@@ -53,6 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--overlap", type=float, default=0.01, help="largest overlap [mean grain diameters]")
     ap.add_argument("--overlap-speed", type=float, default=7.0, help="impact speed of that overlap [sqrt(g D_b)]")
     ap.add_argument("--stiffness", type=float, default=1.0, help="kn times the --overlap value, for its convergence")
+    ap.add_argument("--kt", type=float, default=DEFAULT_MODEL["kt"], help="tangential stiffness / kn")
     ap.add_argument("--restitution", type=float, default=0.1, help="the DEM's normal restitution")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once")
     ap.add_argument("--ranks", type=int, default=os.cpu_count() or 1, help="MPI ranks of each LAMMPS run")
@@ -70,12 +72,12 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     model = SoftModel.for_config(base, args.overlap, args.overlap_speed * math.sqrt(G * base.projectile.diameter),
-                                 args.stiffness, args.restitution)
+                                 args.stiffness, args.restitution, args.kt)
     print(f"DEM: kn = {model.kn:.4g} N/m, kt = {model.kt:.4g} N/m, restitution {model.restitution:g}, dt = "
           f"{model.dt:.4g} s ({model.record_every} steps a record); {len(args.seeds)} beds x {len(args.speeds)} speeds",
           flush=True)
-    failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, args.stiffness,
-                              args.jobs, args.ranks)
+    dem = engine_folder(stiffness=args.stiffness, kt=args.kt, restitution=args.restitution)
+    failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks)
     write_tables(args.out)
     for line in failures:
         print(f"error: {line}", file=sys.stderr)

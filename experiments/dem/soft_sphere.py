@@ -46,6 +46,7 @@ from bed2d.spec import G, Config, ConfigError
 
 ENGINE = "lammps"
 KT_OVER_KN = 2 / 7
+"""kt / kn of the tangential spring (the usual choice for spheres, kept for disks)."""
 STEPS_PER_CONTACT = 30
 SETTLE_CHECK = 1e-3
 """Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
@@ -65,7 +66,7 @@ class SoftModel:
 
     @classmethod
     def for_config(cls, cfg: Config, overlap: float, overlap_speed: float, stiffness: float,
-                   restitution: float) -> "SoftModel":
+                   restitution: float, tangential: float = KT_OVER_KN) -> "SoftModel":
         bed = cfg.bed
         areal = bed.grain_density * bed.thickness
         mean_mass = areal * math.pi * bed.grain_diameter ** 2 / 4
@@ -74,7 +75,7 @@ class SoftModel:
         contact_time = math.pi * math.sqrt(small / 2 / kn)
         record = cfg.solver.dt * cfg.drop.record_stride
         every = max(1, math.ceil(record / (contact_time / STEPS_PER_CONTACT)))
-        return cls(kn=kn, kt=KT_OVER_KN * kn, restitution=restitution, dt=record / every, record_every=every)
+        return cls(kn=kn, kt=tangential * kn, restitution=restitution, dt=record / every, record_every=every)
 
 
 
@@ -385,9 +386,14 @@ def task(kind: str, cfg: Config, model: SoftModel | None, bed_folder: Path | Non
     return f"{kind} seed {cfg.bed.seed} h={cfg.drop.height:.4g} m: {time.perf_counter() - start:.0f} s"
 
 
-def engine_folder(stiffness: float) -> str:
-    """Where the DEM's runs go: lammps, or lammps_stiffness_X for kn X times the default's."""
-    return ENGINE if stiffness == 1 else f"{ENGINE}_stiffness_{stiffness:g}"
+DEFAULT_MODEL = {"stiffness": 1.0, "kt": KT_OVER_KN, "restitution": 0.1}
+"""The soft model's defaults: kn times the overlap rule's, kt / kn, the normal restitution."""
+
+
+def engine_folder(**model) -> str:
+    """Where the DEM's runs go: ``lammps``, or e.g. ``lammps_stiffness_4`` for a model off the defaults."""
+    changed = [f"{k}_{v:g}" for k, v in model.items() if not math.isclose(v, DEFAULT_MODEL[k])]
+    return "_".join([ENGINE, *changed])
 
 
 def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> str:
@@ -396,13 +402,12 @@ def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> str:
             f"(fastest grain {bed.stats['max_grain_speed']:.2g} m/s)")
 
 
-def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: Path, stiffness: float,
+def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: Path, dem: str,
                    jobs: int, ranks: int) -> list[str]:
     """Every drop of seeds x speeds in each engine that ``out`` does not hold yet; returns the failures.
 
     The DEM beds are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
     """
-    dem = engine_folder(stiffness)
     todo = []
     for seed in seeds:
         for speed in speeds:

@@ -56,6 +56,10 @@ def write_csv(path: Path, columns, rows) -> None:
             writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()})
 
 
+def same_speed(a: float, b: float) -> bool:
+    return math.isclose(a, b, rel_tol=1e-6)
+
+
 def mean_se(x) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
@@ -69,11 +73,12 @@ def pm(m: float, se: float, digits: int = 3) -> str:
     return f"{m:.{digits}f} +- {se:.{digits}f}" if math.isfinite(se) else f"{m:.{digits}f}"
 
 
-def paired_ratio(rows: list[dict], engine: str, column: str, speed: float) -> tuple[float, float, int]:
-    """Mean and standard error over beds of engine/bed2d for ``column`` at one speed, on the same beds."""
+def paired_ratio(rows: list[dict], engine: str, column: str, speed: float,
+                 reference: str = "bed2d") -> tuple[float, float, int]:
+    """Mean and standard error over beds of engine/reference for ``column`` at one speed, on the same beds."""
     def by_seed(name):
-        return {r["seed"]: r[column] for r in rows if r["engine"] == name and math.isclose(r["impact_speed"], speed)}
-    ours, theirs = by_seed("bed2d"), by_seed(engine)
+        return {r["seed"]: r[column] for r in rows if r["engine"] == name and same_speed(r["impact_speed"], speed)}
+    ours, theirs = by_seed(reference), by_seed(engine)
     ratios = [theirs[s] / ours[s] for s in sorted(set(ours) & set(theirs))]
     m, se = mean_se(ratios)
     return m, se, len(ratios)
@@ -91,7 +96,7 @@ def summary_table(rows: list[dict], beds: list[dict], diameter: float) -> str:
              "|---|---|---|---|---|---|---|---|---|---|"]
     for v in speeds:
         for e in engines:
-            sel = [r for r in rows if r["engine"] == e and math.isclose(r["impact_speed"], v)]
+            sel = [r for r in rows if r["engine"] == e and same_speed(r["impact_speed"], v)]
             if not sel:
                 continue
             cells = [f"{v / vc:.2f}", e, str(len(sel))]
@@ -105,6 +110,17 @@ def summary_table(rows: list[dict], beds: list[dict], diameter: float) -> str:
                     cells.append(pm(rm, rse))
             cells.append(f"{mean_se([r['wall_time'] for r in sel])[0]:.0f}")
             lines.append("| " + " | ".join(cells) + " |")
+    variants = [e for e in engines if e.startswith(ENGINE + "_")]
+    if variants and ENGINE in engines:
+        lines += ["", f"Soft-model variants against {ENGINE} (the default soft model), final depth, on the same beds:",
+                  "", "| v0/V_c | " + " | ".join(variants) + " |", "|---|" + "---|" * len(variants)]
+        for v in speeds:
+            cells = []
+            for e in variants:
+                rm, rse, n = paired_ratio(rows, e, "final_depth", v, reference=ENGINE)
+                cells.append(f"{pm(rm, rse)} ({n} beds)" if n else "")
+            if any(cells):
+                lines.append(f"| {v / vc:.2f} | " + " | ".join(cells) + " |")
     lines += ["", "| engine | beds | bulk area fraction | coordination number |", "|---|---|---|---|"]
     for e in engines:
         sel = [b for b in beds if b["engine"] == e]
@@ -153,14 +169,14 @@ def figure(found: dict[str, list[Run]], path: Path) -> None:
                                                        ("stop_time", tc, "t_stop / sqrt(D_b/g)"),
                                                        ("peak_decel", G, "peak deceleration / g"))):
             stats = [mean_se([getattr(r.summary, col) / scale for r in runs
-                              if math.isclose(r.summary.impact_speed, v)]) for v in speeds]
+                              if same_speed(r.summary.impact_speed, v)]) for v in speeds]
             ax.errorbar(np.array(speeds) / vc, [m for m, _ in stats], [se for _, se in stats], marker="os^"[k % 3],
                         capsize=3, label=engine)
             ax.set_xlabel("v0 / sqrt(g D_b)")
             ax.set_ylabel(label)
         ax = axes[1, 1]
         for j, v in enumerate(speeds):
-            sel = [r.trajectory for r in runs if math.isclose(r.summary.impact_speed, v)]
+            sel = [r.trajectory for r in runs if same_speed(r.summary.impact_speed, v)]
             t = np.linspace(0, max(tr.t[-1] for tr in sel), 400)
             z = np.mean([np.interp(t, tr.t, tr.z, left=0.0) for tr in sel], axis=0)
             ax.plot(t / tc, z / d, color=f"C{j}", ls=("-", "--", ":")[k % 3],

@@ -1,0 +1,94 @@
+"""The scaling study's tables and figures: per-setting numbers, exponents beside the 3D claims, log-log
+plots and the collapse of the final depths."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from bed2d.record import atomic_write
+from .study import CONTROLS
+
+
+def _pm(row: dict, key: str, digits: int = 3) -> str:
+    v, se = row.get(key, math.nan), row.get(f"{key}_se", math.nan)
+    if not isinstance(v, float) or not math.isfinite(v):
+        return "n/a"
+    return f"{v:.{digits}g} ± {se:.2g}" if isinstance(se, float) and math.isfinite(se) else f"{v:.{digits}g}"
+
+
+def markdown(rows: list[dict], fits: list[dict], command: str) -> str:
+    """scaling.md: every setting, then every exponent with its 95 % interval and the drops behind it."""
+    lines = ["# 2D scaling of the force law", "", f"Made by `{command}`.", "",
+             "Errors are standard errors over bed realizations; exponents are weighted log-log fits with "
+             "95 % intervals (Student's t on settings - 2 degrees of freedom).", "",
+             "| setting | drops | beds | box W x H [D_b] | d1/D_b | (k/m)/(g/D_b) | C | kappa | d/D_b at top speed | "
+             "t_stop/T_c | floor clearance [D_b] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        flag = "" if r.get("floor_clearance/D_b", 0) >= 2 else " (under 2)"
+        lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | {r['n_drops']} | {r['n_beds']} | "
+                     f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {_pm(r, 'd1/D_b')} | "
+                     f"{_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | {_pm(r, 'final_depth/D_b')} | "
+                     f"{_pm(r, 'stop_time/T_c')} | {r.get('floor_clearance/D_b', math.nan):.2f}{flag} |")
+    lines += ["", "| control | quantity | 2D exponent [95 %] | settings | drops | 3D | 3D claim |",
+              "|---|---|---|---|---|---|---|"]
+    for f in fits:
+        exp = (f"{f['exponent']:.2f} [{f['ci95_low']:.2f}, {f['ci95_high']:.2f}]" if math.isfinite(f["exponent"])
+               else "n/a")
+        three = f"{f['3d_exponent']:g}" if math.isfinite(f["3d_exponent"]) else ""
+        lines.append(f"| {f['control']} | {f['quantity']} | {exp} | {f['settings']} | {f['drops']} | {three} | "
+                     f"{f['3d_claim']} |")
+    return "\n".join(lines) + "\n"
+
+
+def figures(rows: list[dict], runs_by_setting: dict, out: Path) -> list[Path]:
+    """scaling.png (each quantity against each control, log-log) and collapse.png (d/D_b against the
+    scaled drop distance (1/mu) (rho_b/rho_g)^(1/2) (H/D_b)^(1/3) of Uehara et al., H = h + d)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in CONTROLS if any(r["control"] == n for r in rows)]
+    shown = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b")
+    fig, axes = plt.subplots(len(shown), max(1, len(names)), figsize=(4 * max(1, len(names)), 9), squeeze=False)
+    for j, name in enumerate(names):
+        mine = [r for r in rows if r["control"] == name]
+        for i, q in enumerate(shown):
+            ax = axes[i, j]
+            x = np.array([r["value"] for r in mine])
+            y = np.array([r.get(q, math.nan) for r in mine], dtype=float)
+            e = np.array([r.get(f"{q}_se", math.nan) for r in mine], dtype=float)
+            ax.errorbar(x, y, np.nan_to_num(e), marker="o", capsize=3, ls="none")
+            ax.set_xscale("log"), ax.set_yscale("log")
+            ax.set_xlabel(CONTROLS[name].symbol), ax.set_ylabel(q)
+    fig.tight_layout()
+    paths = [out / "scaling.png"]
+    fig.savefig(paths[0], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    for (name, value), runs in runs_by_setting.items():
+        cfg = runs[0].config
+        d_b = cfg.projectile.diameter
+        ratio = cfg.projectile.density / cfg.bed.grain_density
+        s = [r.summary for r in runs]
+        h = np.array([r.config.drop.height for r in runs])
+        d = np.array([x.final_depth for x in s])
+        x = (1 / cfg.bed.friction) * math.sqrt(ratio) * ((h + d) / d_b) ** (1 / 3)
+        ax.plot(x, d / d_b, "o", ms=3, label=f"{CONTROLS[name].symbol} = {value:g}")
+    ax.set_xlabel("(1/mu) (rho_b/rho_g)^(1/2) (H/D_b)^(1/3)")
+    ax.set_ylabel("d / D_b")
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    paths.append(out / "collapse.png")
+    fig.savefig(paths[1], dpi=110)
+    plt.close(fig)
+    return paths
+
+
+def write_markdown(path: Path, text: str) -> None:
+    with atomic_write(path) as fh:
+        fh.write(text)
+

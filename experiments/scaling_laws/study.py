@@ -1,0 +1,226 @@
+"""The 2D scaling study: one control varied at a time around a base configuration, a bed2d sweep for each
+setting, the force law fitted on each, power laws fitted across the settings.
+
+Controls (the 3D study: Katsuragi & Durian, PRE 87, 052208, 2013):
+
+* ``size``: D_b/d, the projectile diameter in mean grain diameters;
+* ``density``: rho_b/rho_g, projectile over grain material density (the areal ratio too: one thickness);
+* ``friction``: mu of grain-grain and grain-wall contacts together (the projectile's stays);
+* ``gravity``: not yet a configuration field of bed2d (its g is a constant), so refused with that reason.
+
+Every setting gets a box at least ``MIN_WIDTH_IN_DB`` projectile diameters wide and a pile deep enough
+that the deepest impact is expected to stop ``FLOOR_CLEARANCE_IN_DB`` diameters above the floor; the
+drops' actual clearance is reported, and a setting that misses it is flagged. Solver iterations follow
+the pile's depth (``solver.iterations = "auto"``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from scipy import stats
+
+from bed2d.analysis import AnalysisError, AnalysisOptions, analyze
+from bed2d.execution.sweep import SweepSpec, run_sweep
+from bed2d.output.report import bed_summary
+from bed2d.record import atomic_write
+from bed2d.spec import G, Config, ConfigError, grain_layers
+
+MIN_WIDTH_IN_DB = 16
+FLOOR_CLEARANCE_IN_DB = 2.0
+DEPTH_AT_7_VC = 2.73
+"""d/D_b of the default at 7 sqrt(g D_b) (docs/validation.md), from which each setting's depth is guessed."""
+
+
+@dataclass(frozen=True)
+class Control:
+    """One control of the study: its name, symbol, values, and how a value changes the base configuration."""
+
+    name: str
+    symbol: str
+    values: tuple[float, ...]
+    quick_values: tuple[float, ...]  # on bed2d.spec.quick_config's small bed, whose box rules are off
+    apply: Callable[[Config, float], Config]
+    three_d: dict  # quantity -> (exponent, what it means), the 3D claim to set the 2D exponent beside
+
+
+def _size(cfg: Config, x: float) -> Config:
+    d_b = x * cfg.bed.grain_diameter  # the box grows first, so that the projectile fits at once
+    return cfg.replace(bed={"width": max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b),
+                            "fill_depth": max(cfg.bed.fill_depth, 2 * d_b)}, projectile={"diameter": d_b})
+
+
+def _density(cfg: Config, x: float) -> Config:
+    return cfg.replace(projectile={"density": x * cfg.bed.grain_density})
+
+
+def _friction(cfg: Config, x: float) -> Config:
+    return cfg.replace(bed={"friction": x, "wall_friction": x})
+
+
+CONTROLS = {
+    "size": Control("size", "D_b/d", (5.0, 8.0, 12.0), (2.5, 3.0), _size, {
+        "final_depth/D_b": (0.0, "Uehara et al. 2003: d ~ D_b^(2/3) H^(1/3), so d/D_b at fixed v0/sqrt(g D_b) "
+                            "does not depend on D_b"),
+        "d1/D_b": (0.0, "fluid-like drag: m v^2/d1 ~ rho_g D_b v^2 (in 2D: C constant) at fixed densities")}),
+    "density": Control("density", "rho_b/rho_g", (1.5, 3.0, 6.0, 12.0), (1.5, 3.0, 6.0), _density, {
+        "d1/D_b": (1.0, "fluid-like drag: d1 ~ m/(rho_g A) ~ rho_b/rho_g"),
+        "kappa": (0.5, "friction ~ sqrt(rho_g rho_b), not hydrostatic pressure x mu (exponent 0)"),
+        "final_depth/D_b": (0.5, "Uehara et al. 2003: d ~ (rho_b/rho_g)^(1/2)")}),
+    "friction": Control("friction", "mu", (0.1, 0.3, 0.5, 1.0), (0.3, 0.5, 1.0), _friction, {
+        "final_depth/D_b": (-1.0, "Uehara et al. 2003: d ~ 1/mu"),
+        "kappa": (0.0, "k = kappa mu rho_A g D_b with kappa constant")}),
+}
+QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)", "C", "kappa", "final_depth/D_b", "stop_time/T_c")
+
+
+def expected_depth(cfg: Config, max_speed: float) -> float:
+    """A guess of the deepest final depth [D_b]: the default's, scaled as in 3D (sqrt of the density ratio,
+    1/sqrt(mu)) and linearly in the impact speed."""
+    density = cfg.projectile.density / cfg.bed.grain_density / (7800 / 2500)
+    return DEPTH_AT_7_VC * max_speed / 7 * math.sqrt(density) * math.sqrt(0.5 / max(cfg.bed.friction, 0.05))
+
+
+def setting_config(base: Config, control: Control, value: float, max_speed: float, box_rules: bool = True) -> Config:
+    """The base with the control at ``value``, in a box wide and deep enough for it (with ``box_rules``)."""
+    cfg = control.apply(base, value)
+    if not box_rules:
+        return cfg
+    d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
+    depth = (expected_depth(cfg, max_speed) + FLOOR_CLEARANCE_IN_DB) * d_b
+    width = max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b)
+    fill = max(cfg.bed.fill_depth, math.ceil(depth / d) * d)
+    return cfg.replace(bed={"width": round(width, 9), "fill_depth": round(fill, 9)})
+
+
+def relative_cost(cfg: Config, base: Config) -> float:
+    """A drop's cost against the base's: grains^1.31 (docs/performance.md) x the iterations' ratio x steps."""
+    grains = (cfg.bed.width * cfg.bed.fill_depth) / (base.bed.width * base.bed.fill_depth) * \
+        (base.bed.grain_diameter / cfg.bed.grain_diameter) ** 2
+    steps = math.sqrt(cfg.projectile.diameter / base.projectile.diameter)  # times scale with sqrt(D_b/g)
+    return grains ** 1.31 * cfg.drop_iterations / base.drop_iterations * steps
+
+
+def setting_name(control: Control, value: float) -> str:
+    return f"{control.name}-{value:g}"
+
+
+def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None, **sweep_kwargs) -> dict:
+    """The sweep of one setting (resumable) and its fitted numbers, SI and dimensionless."""
+    sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
+    runs = [r for r in sweep.runs if r.ok]
+    d_b = cfg.projectile.diameter
+    row = {"n_drops": len(runs), "n_beds": len({r.config.bed.seed for r in runs}), "n_grains": None,
+           "width/D_b": cfg.bed.width / d_b, "fill_depth/D_b": cfg.bed.fill_depth / d_b,
+           "iterations": cfg.drop_iterations, "layers": grain_layers(cfg.bed),
+           "wall_time": float(sum(r.wall_time for r in sweep.runs))}
+    if runs:
+        row["n_grains"] = runs[0].bed_stats.get("n_grains")
+        top = max(r.summary.impact_speed for r in runs)
+        at_top = [r.summary for r in runs if math.isclose(r.summary.impact_speed, top, rel_tol=1e-6)]
+        depth = np.array([s.final_depth for s in at_top]) / d_b
+        stop = np.array([s.stop_time for s in at_top]) / math.sqrt(d_b / G)
+        row.update({"top_speed/V_c": top / math.sqrt(G * d_b),
+                    "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": _se(depth),
+                    "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": _se(stop),
+                    "floor_clearance/D_b": float(cfg.bed.fill_depth / d_b - depth.max())})
+    try:
+        res = analyze(runs, options, bed=bed_summary(runs), close=True)
+    except AnalysisError as exc:
+        row["analysis"] = str(exc)
+        return row
+    scale = d_b / G
+    c, c_se = res.c, res.c_se_realizations
+    row.update({"d1/D_b": res.drag_length / d_b, "d1/D_b_se": (c_se / c ** 2 / d_b) if c > 0 else math.nan,
+                "(k/m)/(g/D_b)": res.k_over_m * scale, "(k/m)/(g/D_b)_se": res.k_over_m_se_realizations * scale,
+                **{key: res.two_d_coefficients.get(key, math.nan) for key in ("C", "kappa")}, "analysis": "ok"})
+    for key, se_key in (("C", "d1/D_b_se"), ("kappa", "(k/m)/(g/D_b)_se")):  # same relative errors
+        base_key = "d1/D_b" if key == "C" else "(k/m)/(g/D_b)"
+        row[f"{key}_se"] = row[key] * row[se_key] / row[base_key] if row[base_key] else math.nan
+    law = res.closure.closures["paper_entry"].law.parameters(d_b) if res.closure else {}
+    row.update({f"law {k}": law.get(k, math.nan) for k in ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")})
+    return row
+
+
+def _se(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
+
+
+@dataclass(frozen=True)
+class PowerLaw:
+    """y = A x^b fitted on log-log axes, weighted by each point's relative error."""
+
+    exponent: float
+    ci95: tuple[float, float]
+    n_settings: int
+    n_drops: int
+
+
+def fit_power_law(x, y, y_se, n_drops: int) -> PowerLaw | None:
+    """Weighted least squares of log y on log x; the 95 % interval is Student's t on n - 2 degrees of freedom,
+    with the errors scaled up by the fit's reduced chi^2 when it exceeds 1. None below 3 usable settings."""
+    x, y, se = (np.asarray(a, dtype=float) for a in (x, y, y_se))
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if ok.sum() < 3:
+        return None
+    lx, ly = np.log(x[ok]), np.log(y[ok])
+    sigma = se[ok] / y[ok]
+    w = 1 / sigma ** 2 if np.isfinite(sigma).all() and (sigma > 0).all() else np.ones(ok.sum())
+    design = np.column_stack([np.ones_like(lx), lx])
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    coef = cov @ design.T @ (w * ly)
+    dof = ok.sum() - 2
+    chi2 = float(np.sum(w * (ly - design @ coef) ** 2))
+    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
+    if not np.isfinite(sigma).all():  # no per-setting errors: the scatter about the line is the error
+        scale = chi2 / dof if dof > 0 else math.inf
+    half = stats.t.ppf(0.975, dof) * math.sqrt(cov[1, 1] * scale) if dof > 0 else math.inf
+    b = float(coef[1])
+    return PowerLaw(b, (b - half, b + half), int(ok.sum()), n_drops)
+
+
+def exponents(rows: list[dict]) -> list[dict]:
+    """Power laws of every quantity against each control, beside the 3D claim where there is one."""
+    out = []
+    for name, control in CONTROLS.items():
+        mine = [r for r in rows if r["control"] == name]
+        if not mine:
+            continue
+        for q in QUANTITIES:
+            fit = fit_power_law([r["value"] for r in mine], [r.get(q, math.nan) for r in mine],
+                                [r.get(f"{q}_se", math.nan) for r in mine], sum(r["n_drops"] for r in mine))
+            claim = control.three_d.get(q)
+            out.append({"control": control.symbol, "quantity": q,
+                        "exponent": fit.exponent if fit else math.nan,
+                        "ci95_low": fit.ci95[0] if fit else math.nan, "ci95_high": fit.ci95[1] if fit else math.nan,
+                        "settings": fit.n_settings if fit else len(mine), "drops": sum(r["n_drops"] for r in mine),
+                        "3d_exponent": claim[0] if claim else math.nan, "3d_claim": claim[1] if claim else ""})
+    return out
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    with atomic_write(path) as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, lineterminator="\n")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def check_controls(names) -> list[Control]:
+    """The controls asked for, or a one-line error naming the unknown or unsupported one."""
+    out = []
+    for name in names:
+        if name == "gravity":
+            raise ConfigError("--controls gravity: bed2d's gravity is a constant (bed2d.spec.G), not yet a "
+                              "configuration field; the study cannot vary it")
+        if name not in CONTROLS:
+            raise ConfigError(f"--controls {name}: unknown (known: {', '.join(CONTROLS)})")
+        out.append(CONTROLS[name])
+    return out

@@ -1,0 +1,75 @@
+"""The scaling study (experiments/scaling.py): its settings, its power-law fits, and its pipeline on a tiny grid."""
+
+import csv
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXPERIMENTS = Path(__file__).parents[1] / "experiments"
+sys.path.insert(0, str(EXPERIMENTS))
+
+from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, expected_depth,  # noqa: E402
+                                fit_power_law, setting_config)
+
+from bed2d import Config  # noqa: E402
+
+
+def test_a_power_law_is_recovered_with_an_interval_that_holds_it():
+    x = np.array([1.5, 3.0, 6.0, 12.0])
+    rng = np.random.default_rng(0)
+    y = 2.0 * x ** 0.5 * (1 + 0.02 * rng.standard_normal(4))
+    fit = fit_power_law(x, y, 0.02 * y, n_drops=96)
+    assert fit.ci95[0] < 0.5 < fit.ci95[1] and abs(fit.exponent - 0.5) < 0.05
+    assert fit.n_settings == 4 and fit.n_drops == 96
+    assert fit_power_law(x[:2], y[:2], y[:2] * 0.02, 48) is None  # two points: no interval
+
+
+def test_every_setting_gets_a_box_wide_and_deep_enough():
+    base = Config()
+    for control in CONTROLS.values():
+        for value in control.values:
+            cfg = setting_config(base, control, value, 7.0)
+            d_b = cfg.projectile.diameter
+            assert cfg.bed.width >= MIN_WIDTH_IN_DB * d_b - 1e-12
+            assert cfg.bed.fill_depth >= (expected_depth(cfg, 7.0) + FLOOR_CLEARANCE_IN_DB) * d_b - 1e-12
+            assert cfg.drop_iterations >= 60
+    heavy = setting_config(base, CONTROLS["density"], 12.0, 7.0)
+    assert heavy.projectile.density == 12 * heavy.bed.grain_density and heavy.bed.fill_depth > base.bed.fill_depth
+    loose = setting_config(base, CONTROLS["friction"], 0.1, 7.0)
+    assert loose.bed.friction == loose.bed.wall_friction == 0.1 and loose.projectile.friction == 0.5
+
+
+def test_gravity_is_refused_with_its_reason():
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--controls", "gravity", "--plan"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "not yet a configuration field" in proc.stderr
+
+
+@pytest.mark.slow
+def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_dir):
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--quick", "--controls", "density",
+                           "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "scaling.csv").open()))
+    assert [float(r["value"]) for r in rows] == list(CONTROLS["density"].quick_values)
+    assert all(int(r["n_drops"]) == 12 and int(r["n_beds"]) == 3 for r in rows)
+    fits = {f["quantity"]: f for f in csv.DictReader((tmp_path / "exponents.csv").open())}
+    for quantity in ("final_depth/D_b", "(k/m)/(g/D_b)"):
+        values = [float(r[quantity]) for r in rows]
+        errors = [float(r[f"{quantity}_se"]) for r in rows]
+        again = fit_power_law([float(r["value"]) for r in rows], values, errors, 36)
+        assert float(fits[quantity]["exponent"]) == pytest.approx(again.exponent, rel=1e-4)
+        assert int(fits[quantity]["drops"]) == 36 and int(fits[quantity]["settings"]) == 3
+        lo, hi = float(fits[quantity]["ci95_low"]), float(fits[quantity]["ci95_high"])
+        assert lo < again.exponent < hi and math.isfinite(hi - lo)
+    # a heavier projectile goes deeper: the final depth grows with the density ratio on this grid too
+    assert float(fits["final_depth/D_b"]["exponent"]) > 0
+    text = (tmp_path / "scaling.md").read_text()
+    assert f"{float(fits['final_depth/D_b']['exponent']):.2f} [" in text
+    assert (tmp_path / "collapse.png").exists() and (tmp_path / "scaling.png").exists()
