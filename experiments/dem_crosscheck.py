@@ -6,7 +6,8 @@
 
 Both engines drop onto the same grains: bed2d's settled bed for each seed, which the DEM reads, with
 each grain made smaller by the least that removes the rigid contacts' overlaps, and settles again
-under the same criterion. The contact law (experiments/dem/soft_sphere.py): a Hookean normal spring
+under the same criterion (or, with --preparation pour, the DEM pours the same grains from bed2d's
+starting grid itself). The contact law (experiments/dem/soft_sphere.py): a Hookean normal spring
 stiff enough for a --overlap of the mean grain diameter at --overlap-speed, times --stiffness, damped
 to a --restitution; a tangential spring (2/7 of it) capped by each pair's configured friction. Writes
 in --out: the runs (bed2d/, lammps.../, readable by `bed2d analyze`), dem_crosscheck.csv (engine, seed,
@@ -21,7 +22,8 @@ import os
 import sys
 from pathlib import Path
 
-from dem.soft_sphere import DEFAULT_MODEL, ENGINE, SoftModel, engine_folder, lammps_binary, run_crosscheck
+from dem.soft_sphere import (DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftModel, engine_folder, lammps_binary,
+                             run_crosscheck)
 from dem.tables import write_tables
 
 from bed2d.spec import G, ConfigError, load_config, quick_config, with_overrides
@@ -56,6 +58,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stiffness", type=float, default=1.0, help="kn times the --overlap value, for its convergence")
     ap.add_argument("--kt", type=float, default=DEFAULT_MODEL["kt"], help="tangential stiffness / kn")
     ap.add_argument("--restitution", type=float, default=0.1, help="the DEM's normal restitution")
+    ap.add_argument("--preparation", choices=PREPARATIONS, default="bed2d",
+                    help="the DEM settles bed2d's bed (default), or pours the same grains itself")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once")
     ap.add_argument("--ranks", type=int, default=os.cpu_count() or 1, help="MPI ranks of each LAMMPS run")
     ap.add_argument("--engines", nargs="+", choices=("bed2d", ENGINE), default=["bed2d", ENGINE])
@@ -76,8 +80,9 @@ def main(argv=None) -> int:
     print(f"DEM: kn = {model.kn:.4g} N/m, kt = {model.kt:.4g} N/m, restitution {model.restitution:g}, dt = "
           f"{model.dt:.4g} s ({model.record_every} steps a record); {len(args.seeds)} beds x {len(args.speeds)} speeds",
           flush=True)
-    dem = engine_folder(stiffness=args.stiffness, kt=args.kt, restitution=args.restitution)
-    failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks)
+    dem = engine_folder(args.preparation, stiffness=args.stiffness, kt=args.kt, restitution=args.restitution)
+    failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks,
+                              args.preparation)
     write_tables(args.out)
     for line in failures:
         print(f"error: {line}", file=sys.stderr)

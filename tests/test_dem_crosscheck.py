@@ -114,3 +114,12 @@ def test_a_short_crosscheck_runs_end_to_end_and_repeats_itself(tmp_path, cache_d
         tables.append([{k: v for k, v in r.items() if k != "wall_time"} for r in rows])
         assert (tmp_path / name / "dem_crosscheck.png").exists() and "| 3.00 | lammps |" in proc.stdout
     assert tables[0] == tables[1]
+
+
+def test_the_dem_pour_starts_from_bed2d_pour_of_the_same_grains(cache_dir):
+    import bed2d
+    cfg = quick_config()
+    poured, fall_time = soft_sphere.poured_bed(cfg)
+    settled, _ = bed2d.get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
+    assert np.array_equal(poured.radius, settled.radius)  # the same grains, in the same order
+    assert poured.position[:, 1].max() > settled.position[:, 1].max() and fall_time > 0

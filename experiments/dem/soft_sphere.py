@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 
 import bed2d
 from bed2d.record import Run, Trajectory, atomic_write
-from bed2d.sim.bed import Bed, with_stats
+from bed2d.sim.bed import Bed, pour_diameters, pour_positions, with_stats
 from bed2d.sim.drop import impact_setup
 from bed2d.sim.world import projectile_mass
 from bed2d.spec import G, Config, ConfigError
@@ -197,19 +197,22 @@ def write_bed_data(path: Path, bed: Bed, cfg: Config) -> dict:
             "median_shrink": float(np.median(shrink / (2 * bed.radius)))}
 
 
-def settle_script(cfg: Config, model: SoftModel, ranks: int) -> str:
-    """Settle the imported bed under the DEM's contacts until the fastest grain is slower than settle_speed."""
+def settle_script(cfg: Config, model: SoftModel, ranks: int, fall_time: float = 0.0) -> str:
+    """Settle the bed of bed.data under the DEM's contacts until the fastest grain is slower than settle_speed,
+    testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does)."""
     bed = cfg.bed
     areal = bed.grain_density * bed.thickness
     check = max(1, round(SETTLE_CHECK / model.dt))
+    first = max(check, round(fall_time / model.dt))
     most = math.ceil(bed.max_settle_time / model.dt)
     return f"""units si
 dimension 2
 atom_style sphere
-boundary f f p
+boundary f fm p
 atom_modify map array
 newton off
 {"processors * 1 1" if ranks > 1 else ""}
+# the box's top follows a grain that splashes above it (with f, LAMMPS would lose it); the restart keeps this
 read_data bed.data
 set type 1 density/disc {areal:.10g}
 # the projectile waits, held still, at the top of the box (LAMMPS cannot add atoms after read_restart)
@@ -222,7 +225,7 @@ variable speed atom sqrt(vx*vx+vy*vy)
 compute vmax all reduce max v_speed
 thermo_style custom step time c_vmax
 thermo {check}
-run {check}
+run {first}
 label settle
 run {check}
 if "$(c_vmax) > {bed.settle_speed:g} && $(step) < {most}" then "jump SELF settle"
@@ -289,18 +292,39 @@ def dem_bed(cfg: Config, folder: Path) -> Bed:
     return with_stats(bed)
 
 
-def settle_dem(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> Bed:
+def poured_bed(cfg: Config) -> tuple[Bed, float]:
+    """bed2d's pour before it settles: the same grains on the same loose grid (bed2d.sim.bed.build_bed's
+    first draws from the seed), at rest; and the time its top row takes to fall to the floor [s]."""
+    rng = np.random.default_rng(cfg.bed.seed)
+    diameters = pour_diameters(cfg.bed, rng)
+    position = pour_positions(cfg.bed, diameters, rng)
+    n = len(diameters)
+    bed = Bed(spec=cfg.bed, solver=cfg.solver, radius=diameters / 2, position=position, angle=np.zeros(n),
+              velocity=np.zeros((n, 2)), angular_velocity=np.zeros(n), settle_time=0.0, settle_wall_time=0.0,
+              settled=False)
+    return bed, math.sqrt(2 * position[:, 1].max() / G)
+
+
+PREPARATIONS = ("bed2d", "pour")
+"""How the DEM gets its bed: bed2d's settled bed, settled again (the default); or bed2d's pour of the same
+grains from the same grid, settled by the DEM alone."""
+
+
+def settle_dem(cfg: Config, model: SoftModel, folder: Path, ranks: int, preparation: str = "bed2d") -> Bed:
     """The DEM's bed for cfg's seed, settled once and kept in ``folder``."""
     if not (folder / "settle.json").exists():
-        bed, _ = bed2d.get_bed(cfg.bed, cfg.solver)
         folder.mkdir(parents=True, exist_ok=True)
+        if preparation == "pour":
+            bed, fall_time = poured_bed(cfg)
+        else:
+            bed, fall_time = bed2d.get_bed(cfg.bed, cfg.solver)[0], 0.0
         shrunk = write_bed_data(folder / "bed.data", bed, cfg)
-        wall = run_lammps(settle_script(cfg, model, ranks), folder, ranks, "settle")
+        wall = run_lammps(settle_script(cfg, model, ranks, fall_time), folder, ranks, "settle")
         line = next(ln for ln in (folder / "settle.log").read_text().splitlines() if ln.startswith("SETTLED"))
         _, step, t, vmax = line.split()
         meta = {"settle_time": float(t), "max_grain_speed": float(vmax), "wall_time": wall,
                 "settled": float(vmax) <= cfg.bed.settle_speed, "kn": model.kn, "dt": model.dt, "ranks": ranks,
-                "radii_made_to_touch": shrunk}
+                "preparation": preparation, "radii_made_to_touch": shrunk}
         with atomic_write(folder / "settle.json") as fh:
             fh.write(json.dumps(meta, indent=2) + "\n")
     return dem_bed(cfg, folder)
@@ -390,20 +414,21 @@ DEFAULT_MODEL = {"stiffness": 1.0, "kt": KT_OVER_KN, "restitution": 0.1}
 """The soft model's defaults: kn times the overlap rule's, kt / kn, the normal restitution."""
 
 
-def engine_folder(**model) -> str:
-    """Where the DEM's runs go: ``lammps``, or e.g. ``lammps_stiffness_4`` for a model off the defaults."""
+def engine_folder(preparation: str = "bed2d", **model) -> str:
+    """Where the DEM's runs go: ``lammps``, or e.g. ``lammps_stiffness_4`` (``lammps_pour``) for a model
+    (a preparation) off the defaults."""
     changed = [f"{k}_{v:g}" for k, v in model.items() if not math.isclose(v, DEFAULT_MODEL[k])]
-    return "_".join([ENGINE, *changed])
+    return "_".join([ENGINE, *changed, *([preparation] if preparation != "bed2d" else [])])
 
 
-def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int) -> str:
-    bed = settle_dem(cfg, model, folder, ranks)
+def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int, preparation: str) -> str:
+    bed = settle_dem(cfg, model, folder, ranks, preparation)
     return (f"DEM bed seed {cfg.bed.seed}: {bed.n_grains} grains, settled in {bed.settle_time * 1e3:.0f} ms "
             f"(fastest grain {bed.stats['max_grain_speed']:.2g} m/s)")
 
 
 def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: Path, dem: str,
-                   jobs: int, ranks: int) -> list[str]:
+                   jobs: int, ranks: int, preparation: str = "bed2d") -> list[str]:
     """Every drop of seeds x speeds in each engine that ``out`` does not hold yet; returns the failures.
 
     The DEM beds are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
@@ -421,7 +446,7 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
         for seed in sorted({job[1].bed.seed for job in todo}):
             bed2d.get_bed(base.replace(bed={"seed": seed}).bed, base.solver)  # settled once, then cached
         beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
-        waits = [pool.submit(bed_task, job[1].replace(drop={"height": 0.0}), model, job[3], ranks)
+        waits = [pool.submit(bed_task, job[1].replace(drop={"height": 0.0}), model, job[3], ranks, preparation)
                  for job in beds.values()]
         for f in waits:
             print(f.result(), flush=True)
