@@ -30,17 +30,18 @@ from bed2d.spec import ConfigError, quick_config
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--controls", nargs="+", default=list(CONTROLS), help=f"of {', '.join(CONTROLS)}")
+    ap.add_argument("--controls", nargs="+", help=f"of {', '.join(CONTROLS)} (default: all; --quick: density)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--speeds", type=int, default=6, help="impact speeds from 0 to 7 sqrt(g D_b)")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
     ap.add_argument("--scheduler", help="a Dask scheduler address")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/scaling"))
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
-    ap.add_argument("--quick", action="store_true", help="the small bed as it is (no box rules), 3 seeds, 4 speeds")
+    ap.add_argument("--quick", action="store_true",
+                    help="the small bed as it is (no box rules), 3 seeds, 4 speeds: about 20 s a control")
     args = ap.parse_args(argv)
     try:
-        controls = check_controls(args.controls)
+        controls = check_controls(args.controls or (["density"] if args.quick else list(CONTROLS)))
         spec = SweepSpec(seeds=(1, 2, 3) if args.quick else tuple(args.seeds), speeds=4 if args.quick else args.speeds)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -63,11 +64,10 @@ def main(argv=None) -> int:
     for control, value in settings:
         cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)
         out = args.out / setting_name(control, value)
-        row = run_setting(cfg, spec, out, options, workers=args.workers, scheduler=args.scheduler,
-                          progress=Progress(quiet=args.quick))
+        row, runs = run_setting(cfg, spec, out, options, workers=args.workers, scheduler=args.scheduler,
+                                progress=Progress(quiet=args.quick))
         rows.append({"control": control.name, "value": value, **row})
-        from bed2d.record import load_runs
-        runs_by_setting[(control.name, value)] = [r for r in load_runs(out / "runs") if r.ok]
+        runs_by_setting[(control.name, value)] = runs
         write_csv(args.out / "scaling.csv", rows)  # after every setting: nothing lost on a crash
     fits = exponents(rows)
     write_csv(args.out / "exponents.csv", fits)

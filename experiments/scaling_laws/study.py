@@ -110,8 +110,9 @@ def setting_name(control: Control, value: float) -> str:
     return f"{control.name}-{value:g}"
 
 
-def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None, **sweep_kwargs) -> dict:
-    """The sweep of one setting (resumable) and its fitted numbers, SI and dimensionless."""
+def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None,
+                **sweep_kwargs) -> tuple[dict, list]:
+    """The sweep of one setting (resumable): its fitted numbers, SI and dimensionless, and its drops at rest."""
     sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
     runs = [r for r in sweep.runs if r.ok]
     d_b = cfg.projectile.diameter
@@ -133,7 +134,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         res = analyze(runs, options, bed=bed_summary(runs), close=True)
     except AnalysisError as exc:
         row["analysis"] = str(exc)
-        return row
+        return row, runs
     scale = d_b / G
     c, c_se = res.c, res.c_se_realizations
     row.update({"d1/D_b": res.drag_length / d_b, "d1/D_b_se": (c_se / c ** 2 / d_b) if c > 0 else math.nan,
@@ -144,7 +145,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         row[f"{key}_se"] = row[key] * row[se_key] / row[base_key] if row[base_key] else math.nan
     law = res.closure.closures["paper_entry"].law.parameters(d_b) if res.closure else {}
     row.update({f"law {k}": law.get(k, math.nan) for k in ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")})
-    return row
+    return row, runs
 
 
 def _se(x: np.ndarray) -> float:
