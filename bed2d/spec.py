@@ -28,7 +28,7 @@ from typing import Any
 import tomli_w
 
 G = 9.81
-"""Gravitational acceleration [m/s^2]."""
+"""Earth's gravitational acceleration [m/s^2]: the default of bed.gravity."""
 
 # pymunk's collision_bias is exp(-1/tau); below this tau it underflows to 0.
 MIN_OVERLAP_RELAXATION_TIME = 1.0 / 700.0
@@ -151,6 +151,8 @@ class BedSpec(_Spec):
     width: float = _spec_field(0.256, _positive("m", "inner width of the container"))
     fill_depth: float = _spec_field(0.072, _positive("m", "target height of the settled bed"))
     seed: int = _spec_field(1, _non_negative("", "seed of grain sizes and pouring (the bed realization)", int))
+    gravity: float = _spec_field(G, _positive(
+        "m/s^2", "gravitational acceleration: the bed settles and the projectile falls under it"))
     settle_speed: float = _spec_field(0.01, _positive(
         "m/s", "settling ends when the fastest grain is slower than this"))
     max_settle_time: float = _spec_field(3.0, _positive("s", "settling gives up after this simulated time"))

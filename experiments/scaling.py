@@ -1,4 +1,4 @@
-"""2D scaling laws: d1, k and the final depth against projectile size, density ratio and grain friction.
+"""2D scaling laws: d1, k and the final depth against projectile size, density ratio, grain friction and gravity.
 
     python experiments/scaling.py [--controls size density friction] [--seeds 1 2 3 4] [--speeds 6]
         [--workers N | --scheduler ADDRESS] [--out experiments/output/scaling] [--plan] [--quick]
@@ -9,7 +9,7 @@ sqrt(g D_b), in a box at least 16 D_b wide and deep enough for its deepest impac
 one sweep folder per setting, scaling.csv (every setting's fitted terms, final depth, stop time, C and
 kappa, with standard errors over realizations), exponents.csv and scaling.md (power laws with 95 %
 intervals beside the 3D exponents), scaling.png and collapse.png. --plan prints each setting's box,
-grains, iterations and estimated cost, and runs nothing. Gravity is not yet a configuration field.
+grains, iterations and estimated cost, and runs nothing.
 """
 
 import argparse

@@ -17,21 +17,21 @@ D1 = 0.03          # m
 NOISE = 40.0       # m/s^2 per step: collisional noise on a, like the simulation's raw a
 
 
-def synthetic_drops(k_over_m=K_OVER_M, d1=D1, noise=NOISE, seeds=(0, 1), n_speeds=10, dt=1e-4):
+def synthetic_drops(k_over_m=K_OVER_M, d1=D1, noise=NOISE, seeds=(0, 1), n_speeds=10, dt=1e-4, g=9.81):
     drops = []
     for seed in seeds:
         rng = np.random.default_rng(seed)
         for v0 in np.linspace(0.0, 2.6, n_speeds):
-            law = forcelaw.integrate(v0, k_over_m, d1, dt)
+            law = forcelaw.integrate(v0, k_over_m, d1, dt, g=g)
             moving = law["t"] < law["t_stop"]
             a = law["a"] + np.where(moving, rng.normal(0, noise, len(law["t"])), 0.0)
             traj = Trajectory(t=law["t"], z=law["z"], v=law["v"], a=a, f_contact=np.zeros_like(a),
-                              x=np.zeros_like(a), mass=1.0, diameter=D_B, height=v0**2 / (2 * 9.81),
-                              rest_speed=0.02, smoothing_time=0.004)
+                              x=np.zeros_like(a), mass=1.0, diameter=D_B, height=v0**2 / (2 * g),
+                              rest_speed=0.02, smoothing_time=0.004, gravity=g)
             s = summarize(traj)
             drops.append(DropData(t=traj.t, z=traj.z, v=traj.v, a=traj.a, a_smooth=traj.a_smooth, diameter=D_B,
                                   height=traj.height, impact_speed=v0, final_depth=s.final_depth,
-                                  stop_time=s.stop_time, accel_jump=s.accel_jump, seed=seed))
+                                  stop_time=s.stop_time, accel_jump=s.accel_jump, seed=seed, gravity=g))
     return drops
 
 
@@ -54,6 +54,23 @@ def test_recovers_d1_and_k(result):
     assert lo < D1 < hi
     lo, hi = result.to_json()["friction"]["k_over_m_ci95"]
     assert lo < K_OVER_M < hi
+
+
+def test_recovers_the_law_under_another_gravity():
+    """Every a + g of the analysis uses the drops' own g: at twice Earth's it still finds k and d1."""
+    res = analyze(synthetic_drops(seeds=(0, 1, 2, 3), g=2 * 9.81, k_over_m=2 * K_OVER_M),
+                  AnalysisOptions(n_bootstrap=50), close=True)
+    assert res.gravity == 2 * 9.81 and res.T_c == pytest.approx(math.sqrt(D_B / (2 * 9.81)))
+    assert abs(res.drag_length / D1 - 1) < 0.05 and abs(res.k_over_m / (2 * K_OVER_M) - 1) < 0.05
+    assert res.to_json()["friction"]["(k/m)/(g/D_b)"] == pytest.approx(res.k_over_m * D_B / (2 * 9.81))
+    paper = res.closure.closures["paper"]
+    assert paper.summary()["final_depth_in_sample"]["median"] < 0.05  # the law integrates under the same g
+
+
+def test_drops_under_different_gravity_are_not_mixed():
+    from bed2d.analysis import AnalysisError
+    with pytest.raises(AnalysisError, match="different gravity"):
+        analyze(synthetic_drops(seeds=(0,), n_speeds=4) + synthetic_drops(seeds=(1,), n_speeds=4, g=4.9))
 
 
 def test_per_depth_fits_agree(result):

@@ -207,3 +207,22 @@ def test_a_pile_twice_as_deep_drops_with_twice_the_iterations(tmp_path):
     run = drop(bed, cfg)
     assert run.iterations == 2 * Config().drop_iterations == 120
     assert json.loads(run.save(tmp_path / "run").joinpath("run.json").read_text())["iterations"] == 120
+
+
+def test_gravity_is_a_setting_of_the_whole_experiment(tiny, cache_dir, tmp_path):
+    """bed.gravity: the bed settles, the projectile falls and the record is read under it."""
+    from bed2d.sim.cache import get_bed
+    g = G / 2
+    cfg = tiny.replace(bed={"gravity": g}, drop={"height": 0.05})
+    bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
+    run = drop(bed, cfg)
+    traj, s = run.trajectory, run.summary
+    assert run.ok and traj.gravity == g
+    assert math.isclose(s.impact_speed, math.sqrt(2 * g * 0.05))
+    assert abs(s.measured_impact_speed - s.impact_speed) < 0.01 * s.impact_speed
+    diff = traj.f_contact / traj.mass - g - traj.a  # the space's gravity is the configured one
+    assert (np.abs(diff) < 1e-6 * np.abs(traj.a).max()).mean() > 0.99
+    d = cfg.projectile.diameter
+    assert s.dimensionless()["impact_speed/V_c"] == pytest.approx(s.impact_speed / math.sqrt(g * d))
+    back = Run.load(run.save(tmp_path / "half_g"))
+    assert back.trajectory.gravity == g and json.loads((tmp_path / "half_g" / "run.json").read_text())["scales"]["g"] == g

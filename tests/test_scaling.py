@@ -44,10 +44,15 @@ def test_every_setting_gets_a_box_wide_and_deep_enough():
     assert loose.bed.friction == loose.bed.wall_friction == 0.1 and loose.projectile.friction == 0.5
 
 
-def test_gravity_is_refused_with_its_reason():
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--controls", "gravity", "--plan"],
+def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_path):
+    script = str(EXPERIMENTS / "scaling.py")
+    proc = subprocess.run([sys.executable, script, "--controls", "temperature", "--plan"],
                           capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "not yet a configuration field" in proc.stderr
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--controls temperature" in proc.stderr
+    proc = subprocess.run([sys.executable, script, "--controls", "gravity", "--plan", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "gravity-0.5" in proc.stdout and not any(tmp_path.iterdir())
+    assert setting_config(Config(), CONTROLS["gravity"], 2.0, 7.0).bed.gravity == 2 * 9.81
 
 
 @pytest.mark.slow

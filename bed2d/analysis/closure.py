@@ -105,6 +105,7 @@ class FittedLaw:
     F_coef: np.ndarray        # m/s^2 (and 1/s^2 for k)
     c_coef: np.ndarray        # 1/m
     entry_speed_ratio: float  # r
+    gravity: float = G        # g of the drops it was fitted to [m/s^2]
 
     def F_over_m(self, s) -> np.ndarray:
         """F(s)/m [m/s^2]."""
@@ -126,14 +127,15 @@ class FittedLaw:
         v0 = np.atleast_1d(np.asarray(v0, dtype=float))
         F, c = self._evaluators()
         s, v = np.zeros_like(v0), self.entry_speed_ratio * v0
-        moving = (v > 0) | (F(s) < G)
+        g = self.gravity
+        moving = (v > 0) | (F(s) < g)
         t_stop = np.where(moving, np.nan, 0.0)
         t_out = np.asarray([] if t_out is None else t_out, dtype=float)
         z_out = np.full((len(v0), len(t_out)), np.nan)
         z_out[:, t_out <= 0] = 0.0
 
         def acc(s_, v_):
-            return G - F(s_) - c(s_) * v_ * v_
+            return g - F(s_) - c(s_) * v_ * v_
 
         t = 0.0
         while moving.any() and t < t_max:
@@ -184,18 +186,18 @@ class FittedLaw:
     def as_table(self, grid: np.ndarray) -> "FittedLaw":
         """This law as the tabulated form on ``grid``: linear between its points, constant beyond."""
         return FittedLaw(form=FORMS[0], grid=grid, F_coef=self.F_over_m(grid), c_coef=self.c(grid),
-                         entry_speed_ratio=self.entry_speed_ratio)
+                         entry_speed_ratio=self.entry_speed_ratio, gravity=self.gravity)
 
     def parameters(self, diameter: float) -> dict:
         """The fitted numbers of a parametric form, dimensionless too (empty for the tabulated one)."""
         if self.form.kind == "tabulated":
             return {}
         k = self.F_coef[-1]
-        out = {"k_over_m": k, "(k/m)/(g/D_b)": k * diameter / G, "c": self.c_coef[0],
+        out = {"k_over_m": k, "(k/m)/(g/D_b)": k * diameter / self.gravity, "c": self.c_coef[0],
                "d1": 1 / self.c_coef[0] if self.c_coef[0] > 0 else math.inf,
                "D_b/d1": self.c_coef[0] * diameter, "entry_speed_ratio": self.entry_speed_ratio}
         if self.form.kind == "linear":
-            out.update({"F0_over_m": self.F_coef[0], "F0/(m g)": self.F_coef[0] / G})
+            out.update({"F0_over_m": self.F_coef[0], "F0/(m g)": self.F_coef[0] / self.gravity})
         return {key: float(x) for key, x in out.items()}
 
 
@@ -225,10 +227,10 @@ def energy_path(d: DropData, form: LawForm, grid: np.ndarray) -> EnergyPath | No
     K0 = 0.5 * d.impact_speed ** 2
     pick = np.arange(0, len(sf), max(1, round(SAMPLE_STEP / PATH_STEP)))
     X = np.hstack([np.full((len(pick), 1), K0 if form.entry else 0.0), -Phi[pick], -Psi[pick]])
-    y = 0.5 * v2[pick] - G * sf[pick] - (0.0 if form.entry else K0)
+    y = 0.5 * v2[pick] - d.gravity * sf[pick] - (0.0 if form.entry else K0)
     # each sample's error relative to the energy left there (plus g D_b), so the slow end of a drop,
     # which sets where it stops, counts as much as its fast start; every drop counts alike
-    w = 1.0 / (math.sqrt(len(pick)) * (0.5 * v2[pick] + G * D))
+    w = 1.0 / (math.sqrt(len(pick)) * (0.5 * v2[pick] + d.gravity * D))
     return EnergyPath(X=X * w[:, None], y=y * w)
 
 
@@ -258,7 +260,7 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
         rise[1:1 + n_F, 1:1 + n_F] = np.tril(np.ones((n_F, n_F)))
     p = rise @ lsq_linear(X @ rise, y, bounds=(lo, hi)).x
     return FittedLaw(form=form, grid=grid, F_coef=p[1:1 + n_F], c_coef=p[1 + n_F:],
-                     entry_speed_ratio=math.sqrt(max(p[0], 0.0)) if form.entry else 1.0)
+                     entry_speed_ratio=math.sqrt(max(p[0], 0.0)) if form.entry else 1.0, gravity=drops[0].gravity)
 
 
 @dataclass

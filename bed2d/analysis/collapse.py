@@ -11,7 +11,6 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
-from ..spec import G
 from . import forcelaw
 from .drops import AnalysisOptions, DropData
 
@@ -22,7 +21,7 @@ def collapse_samples(drops: list[DropData], c: float) -> tuple[np.ndarray, np.nd
     for i, d in enumerate(drops):
         m = d.moving
         s.append(-d.z[m])
-        f.append(d.a_smooth[m] + G - c * d.v[m] ** 2)
+        f.append(d.a_smooth[m] + d.gravity - c * d.v[m] ** 2)
         r.append(np.full(m.sum(), i))
     return np.concatenate(s), np.concatenate(f), np.concatenate(r)
 

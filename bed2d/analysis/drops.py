@@ -77,6 +77,7 @@ class DropData:
     accel_jump: float
     seed: int
     label: str = ""
+    gravity: float = G     # g [m/s^2]
 
     @property
     def moving(self) -> np.ndarray:
@@ -88,11 +89,11 @@ def drop_data(run, acceleration: str = "kinematic") -> DropData:
     """DropData from a :class:`bed2d.record.Run` (its trajectory and summary)."""
     traj, s = run.trajectory, run.summary
     if acceleration == "contact":
-        a = traj.f_contact / traj.mass - G
+        a = traj.f_contact / traj.mass - traj.gravity
         a_smooth = smooth(a, traj.dt, traj.smoothing_time)
     else:
         a, a_smooth = traj.a, traj.a_smooth
     return DropData(t=traj.t, z=traj.z, v=traj.v, a=a, a_smooth=a_smooth, diameter=traj.diameter,
                     height=traj.height, impact_speed=s.impact_speed, final_depth=s.final_depth,
-                    stop_time=s.stop_time, accel_jump=s.accel_jump, seed=run.config.bed.seed,
+                    stop_time=s.stop_time, accel_jump=s.accel_jump, seed=run.config.bed.seed, gravity=traj.gravity,
                     label=f"h={traj.height:g} seed={run.config.bed.seed} x={run.config.projectile.x_offset:g}")

@@ -17,7 +17,6 @@ import numpy as np
 from scipy import stats
 from scipy.optimize import brentq
 
-from ..spec import G
 from .drops import DropData
 
 
@@ -42,7 +41,7 @@ def depth_points(drops: list[DropData], depths: np.ndarray, band: float) -> Dept
         for i, z_i in enumerate(depths):
             sel = moving & (np.abs(d.z - z_i) <= band)
             if sel.sum() >= 2:
-                rows.append((r, i, d.v[sel].mean(), (d.v[sel] ** 2).mean(), d.a[sel].mean() + G))
+                rows.append((r, i, d.v[sel].mean(), (d.v[sel] ** 2).mean(), d.a[sel].mean() + d.gravity))
     arr = np.array(rows, dtype=float).reshape(-1, 5)
     return DepthPoints(arr[:, 0].astype(int), arr[:, 1].astype(int), arr[:, 2], arr[:, 3], arr[:, 4])
 

@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..spec import G
 from .collapse import collapse_samples, fit_linear_friction
 from .drops import AnalysisOptions
 from .fixed_depths import DepthPoints, joint_fit, per_depth_fits
@@ -111,7 +110,7 @@ class PooledFit:
         points = self.res.points.subset(np.concatenate([self.rows[s] for s in seeds]))
         c = joint_fit(points, len(self.res.depths))["c"]
         depth, f0, v2 = (np.concatenate(x) for x in zip(*(self.samples[s] for s in seeds)))
-        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / G
+        return c * self.res.diameter, fit_linear_friction(depth, f0 - c * v2) * self.res.diameter / self.res.gravity
 
 
 def pooled_ratios(res: "ForceLawResult", ref: "ForceLawResult", paired: bool, n_resamples: int = 400,

@@ -85,14 +85,19 @@ class ForceLawResult:
 
     # --- scales and the drops ---
     @property
+    def gravity(self) -> float:
+        """g of the drops [m/s^2] (one for all: analyze refuses a mix)."""
+        return self.drops[0].gravity
+
+    @property
     def T_c(self) -> float:
         """sqrt(D_b/g) [s]."""
-        return math.sqrt(self.diameter / G)
+        return math.sqrt(self.diameter / self.gravity)
 
     @property
     def V_c(self) -> float:
         """sqrt(g D_b) [m/s]."""
-        return math.sqrt(G * self.diameter)
+        return math.sqrt(self.gravity * self.diameter)
 
     @property
     def seeds(self) -> list[int]:
@@ -228,6 +233,9 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
     drops.sort(key=lambda d: (d.seed, d.height, d.label))  # the bootstrap must not depend on input order
     if len(drops) < 3:
         raise AnalysisError(f"analysis needs at least 3 drops that came to rest, got {len(drops)}")
+    if len({d.gravity for d in drops}) > 1:
+        raise AnalysisError(f"the drops fell under different gravity ({sorted({d.gravity for d in drops})} m/s^2): "
+                            "analyse each apart")
     diameter = drops[0].diameter
     depths = -np.asarray(opts.depths_in_diameters) * diameter
     points = depth_points(drops, depths, opts.band_in_diameters * diameter)
@@ -251,10 +259,10 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
 
 def to_json(res: ForceLawResult) -> dict:
     """forcelaw.json: every number with its unit, and in dimensionless form (D_b, g, T_c = sqrt(D_b/g))."""
-    D, tc, laws = res.diameter, res.T_c, res.laws
+    D, tc, laws, g = res.diameter, res.T_c, res.laws, res.gravity
     per_depth = [{
         "depth": p.depth, "depth/D_b": p.depth / D, "n_drops": p.n_drops,
-        "F_over_m": p.F_over_m, "F_over_m_ci68": list(p.F_over_m_ci68), "F_over_mg": p.F_over_m / G,
+        "F_over_m": p.F_over_m, "F_over_m_ci68": list(p.F_over_m_ci68), "F_over_mg": p.F_over_m / g,
         "d1_alone": 1 / p.c if p.c > 0 else (math.inf if p.fitted else math.nan),
         "c_alone": p.c, "c_alone_se": p.c_se, "c_alone_std": p.c_std, "c_alone_ci68": list(p.c_ci68),
         # from resampling whole bed realizations (NaN below MIN_REALIZATIONS)
@@ -263,7 +271,7 @@ def to_json(res: ForceLawResult) -> dict:
     k_m, d1 = res.k_over_m, res.drag_length
     return {
         "units": {"length": "m", "time": "s", "acceleration": "m/s^2", "c": "1/m", "k_over_m": "1/s^2"},
-        "projectile_diameter": D, "g": G, "T_c": tc, "V_c": res.V_c,
+        "projectile_diameter": D, "g": g, "T_c": tc, "V_c": res.V_c,
         "options": asdict(res.options),
         "n_drops": len(res.drops), "seeds": res.seeds,
         "drag": {
@@ -281,7 +289,7 @@ def to_json(res: ForceLawResult) -> dict:
         "fixed_depths": per_depth,
         "friction": {
             "k_over_m": k_m, "k_over_m_ci68": list(res.k_over_m_ci68), "k_over_m_ci95": list(res.k_over_m_ci95),
-            "(k/m)/(g/D_b)": k_m * D / G, "(k/m)/(g/D_b)_ci68": [x * D / G for x in res.k_over_m_ci68],
+            "(k/m)/(g/D_b)": k_m * D / g, "(k/m)/(g/D_b)_ci68": [x * D / g for x in res.k_over_m_ci68],
             "k_over_m_se_realizations": res.k_over_m_se_realizations,
             "form_d0": res.collapse["d0"], "form_d0/D_b": res.collapse["d0"] / D,
             "rms_residual_linear": res.collapse["rms_residual_linear"],
@@ -290,7 +298,7 @@ def to_json(res: ForceLawResult) -> dict:
         },
         "stop_time": {**laws.stop_time.to_dict(), "fast_mean/T_c": laws.stop_time.fast_mean / tc},
         "accel_jump_vs_depth": {**laws.accel_jump_vs_depth.to_dict(),
-                                "expected_slope_k_over_m": k_m, "expected_intercept": -G},
+                                "expected_slope_k_over_m": k_m, "expected_intercept": -g},
         "depth_vs_total_drop": {**laws.depth_vs_total_drop.to_dict(), "d0/D_b": laws.depth_vs_total_drop.d0 / D},
         "depth_vs_speed": {**laws.depth_vs_speed.to_dict(), "d0/D_b": laws.depth_vs_speed.intercept / D,
                            "alpha/T_c": laws.depth_vs_speed.slope / tc},
@@ -325,7 +333,7 @@ def two_d_coefficients(res: ForceLawResult) -> dict:
     d1 = res.drag_length
     return {
         "C": mass_per_thickness / (d1 * rho_a * res.diameter) if math.isfinite(d1) else math.nan,
-        "kappa": res.k_over_m * mass_per_thickness / (b["friction"] * rho_a * G * res.diameter)
+        "kappa": res.k_over_m * mass_per_thickness / (b["friction"] * rho_a * res.gravity * res.diameter)
         if b["friction"] > 0 else math.nan,
         "note": f"2D analogues of the paper's m/d1 = {PAPER_3D['drag_coefficient_C']:g} rho_g D_b^2 and "
                 f"k = {PAPER_3D['friction_coefficient_kappa']:g} mu rho_g g D_b^2",

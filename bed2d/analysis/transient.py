@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..record.trajectory import smooth
-from ..spec import G
 from .drops import DropData
 
 PEAK_DEPTH = 0.5
@@ -58,7 +57,7 @@ def entry_transient(d: DropData) -> EntryTransient:
     if d.impact_speed <= 0:
         return EntryTransient(d.impact_speed, nan, nan, nan, nan, nan)
     m = (d.t >= 0) & (d.t <= d.stop_time) if math.isfinite(d.stop_time) else d.t >= 0
-    t, z, v, f = d.t[m], d.z[m], d.v[m], d.a[m] + G
+    t, z, v, f = d.t[m], d.z[m], d.v[m], d.a[m] + d.gravity
     if len(t) < 5:
         return EntryTransient(d.impact_speed, nan, nan, nan, nan, nan)
     dt = float(t[1] - t[0])

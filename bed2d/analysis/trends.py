@@ -28,7 +28,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from ..spec import G
 from .fixed_depths import DepthScatter, depth_drift, depth_drift_interval, widest_error
 from .resampling import MIN_REALIZATIONS
 from .result import DepthCoefficient, ForceLawResult
@@ -87,7 +86,7 @@ def check_trends(res: ForceLawResult, n_runs: int | None = None, failed: int = 0
 
     k, (k_lo, _) = res.k_over_m, res.k_over_m_ci95
     out.append(Trend("(d)", "friction rises with depth (k > 0)", bool(k > 0 and k_lo > 0),
-                     f"(k/m)/(g/D_b) = {k * D / G:.3f}, 95 % interval from {k_lo * D / G:.3f}"
+                     f"(k/m)/(g/D_b) = {k * D / res.gravity:.3f}, 95 % interval from {k_lo * D / res.gravity:.3f}"
                      if math.isfinite(k_lo) else f"(k/m) = {k:.3g} s^-2, no interval",
                      "k > 0 and the 95 % interval excludes 0"))
 

@@ -63,10 +63,10 @@ def run_key(cfg: Config) -> str:
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def heights_for_speeds(diameter: float, max_speed_over_vc: float, n: int) -> list[float]:
+def heights_for_speeds(diameter: float, max_speed_over_vc: float, n: int, gravity: float = G) -> list[float]:
     """n free-fall heights [m] with impact speeds evenly spaced from 0 to max_speed_over_vc * sqrt(g D_b)."""
-    vmax = max_speed_over_vc * math.sqrt(G * diameter)
-    return [float(v**2 / (2 * G)) for v in np.linspace(0.0, vmax, n)]
+    vmax = max_speed_over_vc * math.sqrt(gravity * diameter)
+    return [float(v**2 / (2 * gravity)) for v in np.linspace(0.0, vmax, n)]
 
 
 def drop_configs(base: Config, heights, seeds, x_offsets=(None,)) -> list[Config]:
@@ -144,7 +144,8 @@ class SweepSpec:
                     raise ConfigError(f"sweep.axes: {exc}") from None
                 except TypeError:
                     raise ConfigError(f"sweep.axes.{name} = {value!r}: wrong type") from None
-            heights = self.heights or heights_for_speeds(cfg.projectile.diameter, self.max_speed, self.speeds)
+            heights = self.heights or heights_for_speeds(cfg.projectile.diameter, self.max_speed, self.speeds,
+                                                              cfg.bed.gravity)
             out += drop_configs(cfg, heights, self.seeds, self.x_offsets or (None,))
         return out
 

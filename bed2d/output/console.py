@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from ..spec import G, Config
+from ..spec import Config
 
 
 def format_gif(path, info) -> str:
@@ -21,7 +21,7 @@ def headline(res) -> str:
     D, (d_lo, d_hi), (k_lo, k_hi) = res.diameter, res.d1_ci68, res.k_over_m_ci68
     return (f"d1 = {res.drag_length * 1e2:.3g} cm (68 %: {d_lo * 1e2:.3g}-{d_hi * 1e2:.3g} cm), "
             f"d1/D_b = {res.drag_length / D:.3g}; k/m = {res.k_over_m:.4g} s^-2 "
-            f"(68 %: {k_lo:.4g}-{k_hi:.4g}), (k/m)/(g/D_b) = {res.k_over_m * D / G:.3g}; "
+            f"(68 %: {k_lo:.4g}-{k_hi:.4g}), (k/m)/(g/D_b) = {res.k_over_m * D / res.gravity:.3g}; "
             f"from {len(res.drops)} drops")
 
 
@@ -58,5 +58,5 @@ def format_run(run) -> str:
         f"  stop time         {s.stop_time:.4f} s     (t_stop/sqrt(D_b/g) = {dims['stop_time/T_c']:.3f})",
         f"  accel. jump       {s.accel_jump:.3f} m/s^2  ({dims['accel_jump/g']:.3f} g)",
         f"  peak deceleration {s.peak_decel:.2f} m/s^2  ({dims['peak_decel/g']:.2f} g)",
-        f"  D_b = {d:g} m, T_c = {math.sqrt(d / G) * 1e3:.1f} ms; {run.steps} steps in {run.wall_time:.1f} s wall",
+        f"  D_b = {d:g} m, T_c = {math.sqrt(d / run.config.bed.gravity) * 1e3:.1f} ms; {run.steps} steps in {run.wall_time:.1f} s wall",
     ])

@@ -17,7 +17,6 @@ import numpy as np  # noqa: E402
 
 from ..analysis import forcelaw  # noqa: E402
 from ..analysis import ForceLawResult, collapse_samples  # noqa: E402
-from ..spec import G  # noqa: E402
 
 CMAP = "viridis"
 
@@ -45,8 +44,8 @@ def figure1(res: ForceLawResult, out: Path) -> Path:
         keep = d.t >= 0
         axes[0].plot(d.t[keep] * 1e3, d.z[keep] * 1e2, color=col, lw=1)
         axes[1].plot(d.t[keep] * 1e3, d.v[keep], color=col, lw=1)
-        axes[2].plot(d.t[keep] * 1e3, d.a_smooth[keep] + G, color=col, lw=0.8)
-        rows += [(d.label, d.impact_speed, t, z, v, a + G) for t, z, v, a in
+        axes[2].plot(d.t[keep] * 1e3, d.a_smooth[keep] + d.gravity, color=col, lw=0.8)
+        rows += [(d.label, d.impact_speed, t, z, v, a + d.gravity) for t, z, v, a in
                  zip(d.t[keep], d.z[keep], d.v[keep], d.a_smooth[keep])]
     axes[0].set_ylabel("z [cm]")
     axes[1].set_ylabel("v [m/s]")
@@ -56,7 +55,7 @@ def figure1(res: ForceLawResult, out: Path) -> Path:
         ax.text(0.01, 0.92, f"({tag})", transform=ax.transAxes)
     fig.colorbar(mappable, ax=axes, label="impact speed |v$_0$| [m/s]", shrink=0.6)
 
-    tc, vc = math.sqrt(res.diameter / G), math.sqrt(G * res.diameter)
+    tc, vc = res.T_c, res.V_c
     ins = axes[1].inset_axes([0.55, 0.12, 0.4, 0.45])
     v0 = np.array([d.impact_speed for d in res.drops])
     ts = np.array([d.stop_time for d in res.drops])
@@ -71,7 +70,7 @@ def figure1(res: ForceLawResult, out: Path) -> Path:
     slow = res.drops[int(np.argmin(v0))]
     ins2 = axes[2].inset_axes([0.55, 0.45, 0.4, 0.45])
     m = slow.moving
-    ins2.plot(-slow.z[m] * 1e2, slow.a_smooth[m] + G, color=colors[int(np.argmin(v0))], lw=1)
+    ins2.plot(-slow.z[m] * 1e2, slow.a_smooth[m] + slow.gravity, color=colors[int(np.argmin(v0))], lw=1)
     s = np.linspace(0, max(1e-9, -slow.z[m].min()), 50)
     ins2.plot(s * 1e2, res.k_over_m * s, "k--", lw=0.8, label="k|z|/m")
     ins2.set_xlabel("|z| [cm]", fontsize=7)
@@ -119,7 +118,7 @@ def figure2(res: ForceLawResult, out: Path) -> Path:
     a = ax[1, 0]
     a.scatter(d * 1e2, jump, c=colors, s=18, label="measured")
     dd = np.linspace(0, d.max(), 20)
-    a.plot(dd * 1e2, -G + res.k_over_m * dd, "k--", lw=1, label=f"-g + (k/m) d, k/m = {res.k_over_m:.0f} s$^{{-2}}$")
+    a.plot(dd * 1e2, -res.gravity + res.k_over_m * dd, "k--", lw=1, label=f"-g + (k/m) d, k/m = {res.k_over_m:.0f} s$^{{-2}}$")
     jf = laws.accel_jump_vs_depth
     a.plot(dd * 1e2, jf.intercept + jf.slope * dd, "r-", lw=0.8,
            label=f"line fit: slope {jf.slope:.0f} s$^{{-2}}$, intercept {jf.intercept:.1f} m/s$^2$")
@@ -205,21 +204,21 @@ def figure3(res: ForceLawResult, out: Path) -> Path:
 
 def _depth_profiles(res: ForceLawResult, c_ax, d_ax, out: Path) -> None:
     """Figure 3 (c), (d): the closed laws' F(s)/m and c(s) against s/D_b; the fixed depths' own c."""
-    D = res.diameter
+    D, g = res.diameter, res.gravity
     tab = res.closure.closures["tabulated"]
     s = tab.law.grid
     band = tab.profile_ci68
     x = np.linspace(0, s[-1], 200)
-    c_ax.plot(s / D, tab.law.F_coef / G, "ko-", ms=3, label=f"tabulated (r = {tab.law.entry_speed_ratio:.2f})")
+    c_ax.plot(s / D, tab.law.F_coef / g, "ko-", ms=3, label=f"tabulated (r = {tab.law.entry_speed_ratio:.2f})")
     d_ax.plot(s / D, tab.law.c_coef * D, "ko-", ms=3, label="tabulated")
     if band:
-        c_ax.fill_between(s / D, np.array(band["F_over_m"][0]) / G, np.array(band["F_over_m"][1]) / G,
+        c_ax.fill_between(s / D, np.array(band["F_over_m"][0]) / g, np.array(band["F_over_m"][1]) / g,
                           color="k", alpha=0.15, label="68 % over realizations")
         d_ax.fill_between(s / D, np.array(band["c"][0]) * D, np.array(band["c"][1]) * D, color="k", alpha=0.15)
     rows = [("tabulated", si, F, c) for si, F, c in zip(s, tab.law.F_coef, tab.law.c_coef)]
     for name, style in (("paper_entry", "b--"), ("paper", "r:")):
         law = res.closure.closures[name].law
-        c_ax.plot(x / D, law.F_over_m(x) / G, style, label=law.form.description)
+        c_ax.plot(x / D, law.F_over_m(x) / g, style, label=law.form.description)
         d_ax.plot(x / D, law.c(x) * D, style, label=law.form.description)
         rows += [(name, si, F, c) for si, F, c in zip(s, law.F_over_m(s), law.c(s))]
     fixed = [p for p in res.fixed_depths if p.fitted]

@@ -64,7 +64,7 @@ def _num(x, fmt="{:.3g}") -> str:
 
 def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
     """A readable table of the result beside the paper's 3D values."""
-    D, tc, laws, bed = res.diameter, res.T_c, res.laws, res.bed
+    D, tc, laws, bed, g = res.diameter, res.T_c, res.laws, res.bed, res.gravity
     st, jump, dh, dv = laws.stop_time, laws.accel_jump_vs_depth, laws.depth_vs_total_drop, laws.depth_vs_speed
     p_d1, p_k = PAPER_3D["d1"], PAPER_3D["k_over_m"]
     d1, k_m = res.drag_length, res.k_over_m
@@ -85,17 +85,17 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
         f"d1/D_b = {d1 / D:.3g} {_ci(res.d1_ci68, 1 / D)} | {p_d1 * 1e2:.2g} ± {PAPER_3D['d1_err'] * 1e2:.1g} cm, "
         f"d1/D_b = {p_d1 / PAPER_3D['D_b']:.2f} |",
         f"| friction k/m | {k_m:.4g} s^-2 | {_ci(res.k_over_m_ci68)} s^-2 | "
-        f"(k/m)/(g/D_b) = {k_m * D / G:.3g} {_ci(res.k_over_m_ci68, D / G)} | "
+        f"(k/m)/(g/D_b) = {k_m * D / g:.3g} {_ci(res.k_over_m_ci68, D / g)} | "
         f"{p_k:.4g} ± {PAPER_3D['k_over_m_err']:.2g} s^-2, {p_k * PAPER_3D['D_b'] / G:.2f} |",
         f"| joint fit R^2 (a+g vs depth, v^2) | {res.joint['r2']:.3f} | | "
-        f"rms residual {res.joint['rms_residual'] / G:.3g} g | |",
+        f"rms residual {res.joint['rms_residual'] / g:.3g} g | |",
         f"| t_stop, fast half (mean) | {st.fast_mean * 1e3:.1f} ms | spread {st.fast_rel_spread:.1%} | "
         f"t_stop/T_c = {st.fast_mean / tc:.2f} | about constant, of order T_c |",
         f"| t_stop, slowest moving impact (v0 > 0) | {st.slowest * 1e3:.1f} ms | | "
         f"{st.slowest / tc:.2f} T_c | longer than for fast impacts |",
         f"| jump at stop vs d: slope | {jump.slope:.4g} s^-2 | | k/m = {k_m:.4g} expected | k/m |",
         f"| jump at stop vs d: intercept | {jump.intercept:.3g} m/s^2 | R^2 {jump.r2:.3f} | "
-        f"{jump.intercept / G:.2f} g | -g |",
+        f"{jump.intercept / g:.2f} g | -g |",
         f"| d = (d0^2 H)^(1/3) | d0 = {dh.d0 * 1e2:.3g} cm | R^2 {dh.r2:.3f} | d0/D_b = {dh.d0 / D:.3g} | "
         "fair approximation |",
         f"| d = d0 + alpha v0 | d0 = {dv.intercept * 1e2:.3g} cm, alpha = {dv.slope * 1e3:.3g} ms | "
@@ -104,8 +104,8 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
         f"| friction form d0 (Fig. 3b dotted) | {res.collapse['d0'] * 1e2:.3g} cm | | "
         f"d0/D_b = {res.collapse['d0'] / D:.3g} | |",
         f"| collapse rms residual: k\\|z\\| / form | {res.collapse['rms_residual_linear']:.3g} / "
-        f"{res.collapse['rms_residual_form']:.3g} m/s^2 | | {res.collapse['rms_residual_linear'] / G:.2f} g / "
-        f"{res.collapse['rms_residual_form'] / G:.2f} g | linear fits better |",
+        f"{res.collapse['rms_residual_form']:.3g} m/s^2 | | {res.collapse['rms_residual_linear'] / g:.2f} g / "
+        f"{res.collapse['rms_residual_form'] / g:.2f} g | linear fits better |",
         f"| scatter of F(z)/m between drops | {res.collapse['scatter_between_drops']:.1%} of the mean | | | |",
     ]
     coeff = res.two_d_coefficients
@@ -121,7 +121,7 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
     for p in res.fixed_depths:
         d1_alone = 1 / p.c * 1e2 if p.c > 0 else math.nan
         lines.append(f"| {p.depth * 1e2:.2f} | {p.depth / D:.2f} | {p.n_drops} | {p.F_over_m:.3g} | "
-                     f"{p.F_over_m / G:.3g} | {d1_alone:.3g} | {p.c:.3g} {_ci(p.c_ci68)} | "
+                     f"{p.F_over_m / g:.3g} | {d1_alone:.3g} | {p.c:.3g} {_ci(p.c_ci68)} | "
                      f"{_num(p.c_std_realizations)} |")
     n_real, se_c, se_k = res.n_realizations, res.c_se_realizations, res.k_over_m_se_realizations
     if math.isfinite(se_c) and res.c > 0:
@@ -162,7 +162,7 @@ def closure_headline(res: ForceLawResult) -> str:
 
 
 def closure_lines(res: ForceLawResult) -> list[str]:
-    D = res.diameter
+    D, g = res.diameter, res.gravity
     best = res.closure.best
     lines = ["## The law that closes", "",
              "Each form fitted to every drop's kinetic energy against depth (from the surface; "
@@ -184,15 +184,15 @@ def closure_lines(res: ForceLawResult) -> list[str]:
               "| s/D_b | F/(m g) | c D_b |", "|---|---|---|"]
     for j, s_ in enumerate(tab.law.grid):
         F, c = tab.law.F_coef[j], tab.law.c_coef[j]
-        Fb = f" [{band['F_over_m'][0][j] / G:.2f}, {band['F_over_m'][1][j] / G:.2f}]" if band else ""
+        Fb = f" [{band['F_over_m'][0][j] / g:.2f}, {band['F_over_m'][1][j] / g:.2f}]" if band else ""
         cb = f" [{band['c'][0][j] * D:.2f}, {band['c'][1][j] * D:.2f}]" if band else ""
-        lines.append(f"| {s_ / D:.2f} | {F / G:.2f}{Fb} | {c * D:.2f}{cb} |")
+        lines.append(f"| {s_ / D:.2f} | {F / g:.2f}{Fb} | {c * D:.2f}{cb} |")
     lines += ["", closure_headline(res) + ".", ""]
     return lines
 
 
 def transient_lines(res: ForceLawResult) -> list[str]:
-    V, D = res.V_c, res.diameter
+    V, D, g = res.V_c, res.diameter, res.gravity
     lines = ["## The entry transient", "", "Per impact speed, mean ± error over the drops at it "
              f"(bed2d.analysis.transient: {TRANSIENT_DEFINITION}). The speed ratio is what converges; the "
              "peak doubles when dt halves, and the duration and depth follow it (docs/validation.md, "
@@ -204,7 +204,7 @@ def transient_lines(res: ForceLawResult) -> list[str]:
         lines.append(f"| {row['impact_speed'] / V:.2f} | {row['n_drops']} | {row['speed_ratio']:.3f} ± "
                      f"{_num(row['speed_ratio_se'], '{:.3f}')} | {row['duration'] * 1e3:.2f} ± "
                      f"{_num(row['duration_se'] * 1e3, '{:.2f}')} | {row['depth'] / D:.3f} ± "
-                     f"{_num(row['depth_se'] / D, '{:.3f}')} | {row['peak'] / G:.0f} ± {_num(row['peak_se'] / G, '{:.0f}')} |")
+                     f"{_num(row['depth_se'] / D, '{:.3f}')} | {row['peak'] / g:.0f} ± {_num(row['peak_se'] / g, '{:.0f}')} |")
     return lines + [""]
 
 
@@ -225,9 +225,9 @@ def write_groups(path: str | Path, axes: list[str], groups: list[tuple]) -> Path
         if isinstance(res, AnalysisError):  # too few drops at rest for a fit: say so in the row
             w.writerow([*key, n, n_ok, *[""] * 8, str(res)])
             continue
-        D = res.diameter
+        D, g = res.diameter, res.gravity
         w.writerow([*key, n, n_ok, res.drag_length, *res.d1_ci68, res.drag_length / D, res.k_over_m,
-                    *res.k_over_m_ci68, res.k_over_m * D / G, ""])
+                    *res.k_over_m_ci68, res.k_over_m * D / g, ""])
     path = Path(path)
     with atomic_write(path) as fh:
         fh.write(buf.getvalue())

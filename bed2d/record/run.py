@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..spec import G, Config
+from ..spec import Config
 from .io import atomic_write, nan_to_none, read_columns
 from .trajectory import COLUMNS, SUMMARY_UNITS, UNITS, DropSummary, Trajectory
 
@@ -71,7 +71,7 @@ class Run:
 
     def to_json(self) -> dict:
         s = self.summary
-        d = self.config.projectile.diameter
+        d, g = self.config.projectile.diameter, self.config.bed.gravity
         return {
             "status": self.status,
             "partial": self.status.startswith("failed"),
@@ -79,7 +79,7 @@ class Run:
             "dimensionless": s.dimensionless(),
             "units": {**SUMMARY_UNITS, "trajectory": UNITS},
             "projectile_mass": self.trajectory.mass,
-            "scales": {"D_b": d, "T_c": math.sqrt(d / G), "V_c": math.sqrt(G * d), "g": G},
+            "scales": {"D_b": d, "T_c": math.sqrt(d / g), "V_c": math.sqrt(g * d), "g": g},
             "seed": self.config.bed.seed,
             "config": self.config.to_dict(),
             "bed": self.bed_stats,
@@ -113,7 +113,7 @@ class Run:
                           a_smooth=columns.get("a_smooth"), mass=meta["projectile_mass"],
                           diameter=cfg.projectile.diameter, height=cfg.drop.height,
                           rest_speed=cfg.drop.rest_speed, smoothing_time=cfg.drop.smoothing_time,
-                          status=meta["status"])
+                          status=meta["status"], gravity=cfg.bed.gravity)
         return cls(config=cfg, trajectory=traj, bed_stats=meta.get("bed", {}),
                    wall_time=meta.get("wall_time") or float("nan"), steps=meta.get("steps", 0),
                    iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0), versions=meta.get("versions", {}))

@@ -42,6 +42,7 @@ class Trajectory:
     smoothing_time: float    # window of a_smooth [s]
     status: str = "ok"       # "ok", "time_limit" (never came to rest) or "failed: <reason>"
     a_smooth: np.ndarray = field(default=None, repr=False)
+    gravity: float = G       # the gravitational acceleration g it fell under [m/s^2]
 
     def __post_init__(self):
         if self.a_smooth is None:
@@ -91,16 +92,18 @@ class DropSummary:
     accel_jump: float         # jump in a at stoppage, Delta a = a(t_stop-) - 0 [m/s^2]
     peak_decel: float         # max of a_smooth [m/s^2]
     diameter: float           # D_b [m], for the dimensionless forms
+    gravity: float = G        # g [m/s^2], for the dimensionless forms
 
     def dimensionless(self) -> dict[str, float]:
         """d/D_b, t_stop/sqrt(D_b/g), v0/sqrt(g D_b), accel_jump/g, peak_decel/g."""
-        tc, vc = math.sqrt(self.diameter / G), math.sqrt(G * self.diameter)
+        g = self.gravity
+        tc, vc = math.sqrt(self.diameter / g), math.sqrt(g * self.diameter)
         return {
             "final_depth/D_b": self.final_depth / self.diameter,
             "stop_time/T_c": self.stop_time / tc,
             "impact_speed/V_c": self.impact_speed / vc,
-            "accel_jump/g": self.accel_jump / G,
-            "peak_decel/g": self.peak_decel / G,
+            "accel_jump/g": self.accel_jump / g,
+            "peak_decel/g": self.peak_decel / g,
         }
 
     def to_dict(self) -> dict[str, float]:
@@ -131,14 +134,14 @@ def summarize(traj: Trajectory) -> DropSummary:
     rest_speed), and extrapolated to v = 0. Without such a descent (a creeping
     stop), t_stop is the time of rest and the jump the mean a before it.
     """
-    v0 = math.sqrt(2 * G * traj.height)
+    v0 = math.sqrt(2 * traj.gravity * traj.height)
     contact = traj.t >= 0
     measured_v0 = float(-traj.v[np.argmax(contact)]) if contact.any() else float("nan")
     peak = float(np.max(traj.a_smooth[contact])) if contact.any() else float("nan")
     i_rest = rest_index(traj)
     if i_rest is None:
         return DropSummary(v0, measured_v0, float(-traj.z[-1]), float("nan"), float("nan"), peak,
-                           traj.diameter)
+                           traj.diameter, traj.gravity)
     final_depth = float(-np.mean(traj.z[i_rest:]))
     rebound = float(np.max(np.abs(traj.v[i_rest:])))
     threshold = max(2 * rebound, 2 * traj.rest_speed)
@@ -156,4 +159,4 @@ def summarize(traj: Trajectory) -> DropSummary:
     if not math.isfinite(jump):
         before = (traj.t >= max(0.0, t_rest - STOP_FIT_WINDOW)) & (traj.t < t_rest)
         jump = float(np.mean(traj.a[before])) if before.any() else float("nan")
-    return DropSummary(v0, measured_v0, final_depth, stop_time, jump, peak, traj.diameter)
+    return DropSummary(v0, measured_v0, final_depth, stop_time, jump, peak, traj.diameter, traj.gravity)

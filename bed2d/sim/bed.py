@@ -15,7 +15,7 @@ import numpy as np
 
 from .geometry import POURED_AREA_FRACTION, bulk_area_fraction, surface_profile
 from ..progress import Progress
-from ..spec import G, BedSpec, SolverSpec
+from ..spec import BedSpec, SolverSpec
 from .world import BodyReader, add_grains, make_space
 
 SETTLE_CHECK_EVERY = 100
@@ -101,7 +101,7 @@ def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = Non
     bodies = add_grains(space, spec, diameters / 2, position)
     reader = BodyReader(space, bodies)
     # Grains start at rest: do not test for rest before the top row could have landed.
-    fall_time = math.sqrt(2 * position[:, 1].max() / G)
+    fall_time = math.sqrt(2 * position[:, 1].max() / spec.gravity)
     n_max = int(math.ceil(spec.max_settle_time / solver.dt))
     progress = progress or Progress(None, quiet=True)
     progress.start(f"settling {len(diameters)} grains", total=n_max, unit="step")

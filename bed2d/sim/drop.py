@@ -24,7 +24,7 @@ import pymunk.batch
 from .bed import Bed, settling_fields
 from ..progress import Progress
 from ..record import Run
-from ..spec import G, Config
+from ..spec import Config
 from ..record.trajectory import Trajectory
 from .writers import FrameRecorder
 from .world import (PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, batch_buffer, make_space,
@@ -75,10 +75,11 @@ def impact_setup(bed: Bed, cfg: Config) -> tuple[float, float, float, float]:
     """
     x0 = bed.spec.width / 2 + cfg.projectile.x_offset
     surface = bed.surface_under(x0, cfg.projectile.diameter / 2)
-    v0 = math.sqrt(2 * G * cfg.drop.height)
+    g = cfg.bed.gravity
+    v0 = math.sqrt(2 * g * cfg.drop.height)
     gap = min(cfg.drop.height, max(START_GAP_FRACTION * bed.spec.min_grain_diameter,
                                    START_GAP_STEPS * v0 * cfg.solver.dt))
-    speed = math.sqrt(2 * G * (cfg.drop.height - gap))
+    speed = math.sqrt(2 * g * (cfg.drop.height - gap))
     return x0, surface, surface + gap, speed
 
 
@@ -170,7 +171,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     traj = Trajectory(t=data[:, 0] - t_contact, z=data[:, 1], v=data[:, 2], a=data[:, 3],
                       f_contact=data[:, 4], x=data[:, 5], mass=mass, diameter=cfg.projectile.diameter,
                       height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
-                      status=status)
+                      status=status, gravity=spec.gravity)
     wall = time.perf_counter() - wall_start
     return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
                iterations=space.iterations, frozen_grains=most_frozen)
@@ -267,7 +268,7 @@ def max_overlap(space: pymunk.Space, buf: pymunk.batch.Buffer | None = None) -> 
 
 def record_frames(bed, cfg, interval: float, progress=None):
     """Drop with a frame recorder attached; returns (run, frames)."""
-    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * G * cfg.drop.height))
+    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * cfg.bed.gravity * cfg.drop.height))
     run = drop(bed, cfg, writers=[recorder], progress=progress)
     # frames hold time since release; the record's first row is one stride after release
     recorder.frames.t_contact = cfg.solver.dt * cfg.drop.record_stride - float(run.trajectory.t[0])

@@ -13,7 +13,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from ..spec import G, BedSpec, ProjectileSpec, SolverSpec, drop_solver_iterations
+from ..spec import BedSpec, ProjectileSpec, SolverSpec, drop_solver_iterations
 
 WALL_HEIGHT_FACTOR = 4.0
 """Side walls reach this many fill depths up, so that no splash leaves the box."""
@@ -52,7 +52,7 @@ def partner_friction(bed: BedSpec, mu_with_grain: float) -> float:
 def make_space(bed: BedSpec, solver: SolverSpec) -> pymunk.Space:
     """An empty space with gravity, solver settings and the container (floor y=0, walls x=0, x=width)."""
     space = pymunk.Space()
-    space.gravity = (0.0, -G)
+    space.gravity = (0.0, -bed.gravity)
     space.iterations = drop_solver_iterations(solver, bed)  # 'auto': the rule for this bed
     space.collision_slop = solver.collision_slop * bed.grain_diameter
     space.collision_bias = math.exp(-1.0 / solver.overlap_relaxation_time)

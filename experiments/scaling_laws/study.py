@@ -6,12 +6,13 @@ Controls (the 3D study: Katsuragi & Durian, PRE 87, 052208, 2013):
 * ``size``: D_b/d, the projectile diameter in mean grain diameters;
 * ``density``: rho_b/rho_g, projectile over grain material density (the areal ratio too: one thickness);
 * ``friction``: mu of grain-grain and grain-wall contacts together (the projectile's stays);
-* ``gravity``: not yet a configuration field of bed2d (its g is a constant), so refused with that reason.
+* ``gravity``: g/g0, with g0 = 9.81 m/s^2 (``bed.gravity``: the bed settles and the projectile falls under it).
 
 Every setting gets a box at least ``MIN_WIDTH_IN_DB`` projectile diameters wide and a pile deep enough
 that the deepest impact is expected to stop ``FLOOR_CLEARANCE_IN_DB`` diameters above the floor; the
 drops' actual clearance is reported, and a setting that misses it is flagged. Solver iterations follow
-the pile's depth (``solver.iterations = "auto"``).
+the pile's depth (``solver.iterations = "auto"``); the time step and the rest and settling criteria stay
+in SI units whatever g is (at 2 g0 the step is sqrt(2) times coarser against sqrt(D_b/g)).
 """
 
 from __future__ import annotations
@@ -63,6 +64,10 @@ def _friction(cfg: Config, x: float) -> Config:
     return cfg.replace(bed={"friction": x, "wall_friction": x})
 
 
+def _gravity(cfg: Config, x: float) -> Config:
+    return cfg.replace(bed={"gravity": x * G})
+
+
 CONTROLS = {
     "size": Control("size", "D_b/d", (5.0, 8.0, 12.0), (2.5, 3.0), _size, {
         "final_depth/D_b": (0.0, "Uehara et al. 2003: d ~ D_b^(2/3) H^(1/3), so d/D_b at fixed v0/sqrt(g D_b) "
@@ -75,6 +80,11 @@ CONTROLS = {
     "friction": Control("friction", "mu", (0.1, 0.3, 0.5, 1.0), (0.3, 0.5, 1.0), _friction, {
         "final_depth/D_b": (-1.0, "Uehara et al. 2003: d ~ 1/mu"),
         "kappa": (0.0, "k = kappa mu rho_A g D_b with kappa constant")}),
+    "gravity": Control("gravity", "g/g0", (0.5, 1.0, 2.0), (0.5, 2.0), _gravity, {
+        "final_depth/D_b": (0.0, "no experiment; rigid grains have no time scale of their own, so at fixed "
+                            "v0/sqrt(g D_b) nothing dimensionless should depend on g"),
+        "(k/m)/(g/D_b)": (0.0, "the same: k proportional to g (hydrostatic friction)"),
+        "d1/D_b": (0.0, "the same: an inertial drag does not feel g")}),
 }
 QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)", "C", "kappa", "final_depth/D_b", "stop_time/T_c")
 
@@ -102,7 +112,8 @@ def relative_cost(cfg: Config, base: Config) -> float:
     """A drop's cost against the base's: grains^1.31 (docs/performance.md) x the iterations' ratio x steps."""
     grains = (cfg.bed.width * cfg.bed.fill_depth) / (base.bed.width * base.bed.fill_depth) * \
         (base.bed.grain_diameter / cfg.bed.grain_diameter) ** 2
-    steps = math.sqrt(cfg.projectile.diameter / base.projectile.diameter)  # times scale with sqrt(D_b/g)
+    steps = math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
+                      * base.bed.gravity / cfg.bed.gravity)
     return grains ** 1.31 * cfg.drop_iterations / base.drop_iterations * steps
 
 
@@ -218,9 +229,6 @@ def check_controls(names) -> list[Control]:
     """The controls asked for, or a one-line error naming the unknown or unsupported one."""
     out = []
     for name in names:
-        if name == "gravity":
-            raise ConfigError("--controls gravity: bed2d's gravity is a constant (bed2d.spec.G), not yet a "
-                              "configuration field; the study cannot vary it")
         if name not in CONTROLS:
             raise ConfigError(f"--controls {name}: unknown (known: {', '.join(CONTROLS)})")
         out.append(CONTROLS[name])

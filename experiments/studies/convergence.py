@@ -192,7 +192,7 @@ def main() -> None:
     except ValueError as exc:
         ap.error(str(exc))
     base = load_config(args.config)
-    heights = heights_for_speeds(base.projectile.diameter, args.max_speed, args.heights)
+    heights = heights_for_speeds(base.projectile.diameter, args.max_speed, args.heights, base.bed.gravity)
     variations = [v if only.get(v.field) is None else dataclasses.replace(v, values=only[v.field])
                   for v in VARIATIONS if not only or v.field in only]
     conditions = {("reference", "default"): drop_configs(base, heights, args.seeds)}
