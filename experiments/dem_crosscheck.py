@@ -26,7 +26,7 @@ from dem.soft_sphere import (DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftModel, eng
                              run_crosscheck)
 from dem.tables import write_tables
 
-from bed2d.spec import G, ConfigError, load_config, quick_config, with_overrides
+from bed2d.spec import ConfigError, load_config, quick_config, with_overrides
 
 
 def check_args(args) -> None:
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    model = SoftModel.for_config(base, args.overlap, args.overlap_speed * math.sqrt(G * base.projectile.diameter),
+    model = SoftModel.for_config(base, args.overlap, args.overlap_speed * math.sqrt(base.bed.gravity * base.projectile.diameter),
                                  args.stiffness, args.restitution, args.kt)
     print(f"DEM: kn = {model.kn:.4g} N/m, kt = {model.kt:.4g} N/m, restitution {model.restitution:g}, dt = "
           f"{model.dt:.4g} s ({model.record_every} steps a record); {len(args.seeds)} beds x {len(args.speeds)} speeds",

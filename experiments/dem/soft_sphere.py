@@ -42,7 +42,7 @@ from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, pour_diameters, pour_positions, with_stats
 from bed2d.sim.drop import impact_setup
 from bed2d.sim.world import projectile_mass
-from bed2d.spec import G, Config, ConfigError
+from bed2d.spec import Config, ConfigError
 
 ENGINE = "lammps"
 KT_OVER_KN = 2 / 7
@@ -146,7 +146,7 @@ pair_style granular
 {pair_coefficients(cfg, model)}{walls(cfg, model)}neighbor {skin:.6g} multi
 comm_modify mode multi vel yes
 neigh_modify delay 0
-fix gravity all gravity {G} vector 0 -1 0
+fix gravity all gravity {cfg.bed.gravity:.10g} vector 0 -1 0
 fix move {mover} nve/sphere disc
 fix flat all enforce2d
 timestep {model.dt:.10g}
@@ -302,7 +302,7 @@ def poured_bed(cfg: Config) -> tuple[Bed, float]:
     bed = Bed(spec=cfg.bed, solver=cfg.solver, radius=diameters / 2, position=position, angle=np.zeros(n),
               velocity=np.zeros((n, 2)), angular_velocity=np.zeros(n), settle_time=0.0, settle_wall_time=0.0,
               settled=False)
-    return bed, math.sqrt(2 * position[:, 1].max() / G)
+    return bed, math.sqrt(2 * position[:, 1].max() / cfg.bed.gravity)
 
 
 PREPARATIONS = ("bed2d", "pour")
@@ -341,9 +341,9 @@ def dem_trajectory(cfg: Config, folder: Path, surface: float, speed0: float) -> 
     a = np.diff(np.concatenate([[-speed0], v])) / step
     below = np.nonzero(z < 0)[0]
     t_contact = t[below[0] - 1] if len(below) and below[0] > 0 else 0.0
-    return Trajectory(t=t - t_contact, z=z, v=v, a=a, f_contact=fy + mass * G, x=np.zeros_like(t), mass=mass,
+    return Trajectory(t=t - t_contact, z=z, v=v, a=a, f_contact=fy + mass * cfg.bed.gravity, x=np.zeros_like(t), mass=mass,
                       diameter=cfg.projectile.diameter, height=cfg.drop.height, rest_speed=cfg.drop.rest_speed,
-                      smoothing_time=cfg.drop.smoothing_time, status="ok")
+                      smoothing_time=cfg.drop.smoothing_time, status="ok", gravity=cfg.bed.gravity)
 
 
 def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: int) -> Path:

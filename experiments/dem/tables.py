@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.record import Run, atomic_write, load_runs
-from bed2d.spec import G
 
 from .soft_sphere import ENGINE
 
@@ -84,10 +83,10 @@ def paired_ratio(rows: list[dict], engine: str, column: str, speed: float,
     return m, se, len(ratios)
 
 
-def summary_table(rows: list[dict], beds: list[dict], diameter: float) -> str:
+def summary_table(rows: list[dict], beds: list[dict], diameter: float, gravity: float) -> str:
     """dem_crosscheck.md: per speed and engine, the mean over beds with its standard error, and the
     ratio to bed2d on the same beds."""
-    vc, tc = math.sqrt(G * diameter), math.sqrt(diameter / G)
+    vc, tc = math.sqrt(gravity * diameter), math.sqrt(diameter / gravity)
     engines = sorted({r["engine"] for r in rows}, key=lambda e: (e != "bed2d", e))
     speeds = sorted({round(r["impact_speed"], 9) for r in rows})
     lines = ["# The same drops in bed2d and in LAMMPS", "",
@@ -100,7 +99,7 @@ def summary_table(rows: list[dict], beds: list[dict], diameter: float) -> str:
             if not sel:
                 continue
             cells = [f"{v / vc:.2f}", e, str(len(sel))]
-            for col, scale in (("final_depth", diameter), ("stop_time", tc), ("peak_decel", G)):
+            for col, scale in (("final_depth", diameter), ("stop_time", tc), ("peak_decel", gravity)):
                 m, se = mean_se([r[col] / scale for r in sel])
                 cells.append(pm(m, se))
                 if e == "bed2d":
@@ -148,7 +147,7 @@ def law_terms(found: dict[str, list[Run]]) -> str:
         for name in ("paper", "paper_entry"):
             c = laws.closures[name]
             p, st = c.law.parameters(d), c.summary()["final_depth_in_sample"]
-            lines.append(f"| {engine} | {res.drag_length / d:.2f} | {res.k_over_m * d / G:.2f} | {name} | "
+            lines.append(f"| {engine} | {res.drag_length / d:.2f} | {res.k_over_m * d / res.gravity:.2f} | {name} | "
                          f"{p.get('F0/(m g)', 0.0):.2f} | {p['(k/m)/(g/D_b)']:.2f} | {p['D_b/d1']:.3f} | "
                          f"{p['entry_speed_ratio']:.2f} | {100 * st['median']:.1f} %, {100 * st['max']:.1f} % |")
     return "\n".join(lines) + "\n"
@@ -163,11 +162,12 @@ def figure(found: dict[str, list[Run]], path: Path) -> None:
     fig, axes = plt.subplots(2, 2, figsize=(10, 8))
     for k, (engine, runs) in enumerate(found.items()):
         d = runs[0].config.projectile.diameter
-        vc, tc = math.sqrt(G * d), math.sqrt(d / G)
+        g = runs[0].config.bed.gravity
+        vc, tc = math.sqrt(g * d), math.sqrt(d / g)
         speeds = sorted({round(r.summary.impact_speed, 9) for r in runs})
         for ax, (col, scale, label) in zip(axes.flat, (("final_depth", d, "d / D_b"),
                                                        ("stop_time", tc, "t_stop / sqrt(D_b/g)"),
-                                                       ("peak_decel", G, "peak deceleration / g"))):
+                                                       ("peak_decel", g, "peak deceleration / g"))):
             stats = [mean_se([getattr(r.summary, col) / scale for r in runs
                               if same_speed(r.summary.impact_speed, v)]) for v in speeds]
             ax.errorbar(np.array(speeds) / vc, [m for m, _ in stats], [se for _, se in stats], marker="os^"[k % 3],
@@ -198,8 +198,8 @@ def write_tables(out: Path) -> None:
     rows, beds = table_rows(found)
     write_csv(out / "dem_crosscheck.csv", TABLE_COLUMNS, rows)
     write_csv(out / "dem_beds.csv", BED_COLUMNS, beds)
-    diameter = next(iter(found.values()))[0].config.projectile.diameter
-    text = summary_table(rows, beds, diameter) + law_terms(found)
+    first = next(iter(found.values()))[0].config
+    text = summary_table(rows, beds, first.projectile.diameter, first.bed.gravity) + law_terms(found)
     with atomic_write(out / "dem_crosscheck.md") as fh:
         fh.write(text)
     figure(found, out / "dem_crosscheck.png")
