@@ -174,13 +174,16 @@ def figure(found: dict[str, list[Run]], path: Path) -> None:
                         capsize=3, label=engine)
             ax.set_xlabel("v0 / sqrt(g D_b)")
             ax.set_ylabel(label)
+        if engine not in ("bed2d", ENGINE):
+            continue  # z(t) of the two default engines only: variants would hide them
         ax = axes[1, 1]
         for j, v in enumerate(speeds):
             sel = [r.trajectory for r in runs if same_speed(r.summary.impact_speed, v)]
             t = np.linspace(0, max(tr.t[-1] for tr in sel), 400)
             z = np.mean([np.interp(t, tr.t, tr.z, left=0.0) for tr in sel], axis=0)
-            ax.plot(t / tc, z / d, color=f"C{j}", ls=("-", "--", ":")[k % 3],
-                    label=f"{engine}, {v / vc:.0f} V_c" if k == 0 or j == 0 else None)
+            ax.plot(t / tc, z / d, color=f"C{j}", ls="-" if engine == "bed2d" else "--",
+                    label=(f"{v / vc:.0f} V_c" if engine == "bed2d" else None))
+        ax.plot([], [], "k-" if engine == "bed2d" else "k--", label=engine)
         ax.set_xlabel("t / sqrt(D_b/g)")
         ax.set_ylabel("z / D_b (mean over beds)")
     for ax in axes.flat:
