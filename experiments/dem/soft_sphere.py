@@ -48,12 +48,15 @@ ENGINE = "lammps"
 KT_OVER_KN = 2 / 7
 """kt / kn of the tangential spring (the usual choice for spheres, kept for disks)."""
 STEPS_PER_CONTACT = 30
+"""DEM steps per contact time of the two smallest grains (at most: the step is rounded down to fit a record)."""
 SETTLE_CHECK = 1e-3
 """Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
 REST_CHECK = 5e-4
 """Simulated time [s] between the DEM's checks of the projectile's speed during the drop."""
 CONTACT_GAP = 1e-3
 """Two disks touch when their gap is below this fraction of the mean grain diameter (both engines)."""
+
+
 @dataclass(frozen=True)
 class SoftModel:
     """The DEM's contact law and time step, from a bed2d configuration (SI units)."""
@@ -76,7 +79,6 @@ class SoftModel:
         record = cfg.solver.dt * cfg.drop.record_stride
         every = max(1, math.ceil(record / (contact_time / STEPS_PER_CONTACT)))
         return cls(kn=kn, kt=tangential * kn, restitution=restitution, dt=record / every, record_every=every)
-
 
 
 def lammps_binary() -> tuple[list[str], dict]:

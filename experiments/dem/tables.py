@@ -16,7 +16,6 @@ TABLE_COLUMNS = ("engine", "seed", "impact_speed", "final_depth", "stop_time", "
 BED_COLUMNS = ("engine", "seed", "n_grains", "area_fraction", "coordination", "settle_time")
 
 
-
 def engine_runs(out: Path) -> dict[str, list[Run]]:
     """The runs below ``out``, by engine folder (bed2d, lammps, lammps_stiffness_X)."""
     found = {}
@@ -131,7 +130,7 @@ def summary_table(rows: list[dict], beds: list[dict], diameter: float, gravity: 
 
 def law_terms(found: dict[str, list[Run]]) -> str:
     """The closed laws of both engines, term by term (bed2d.analysis.closure's parametric forms)."""
-    from bed2d.analysis import analyze
+    from bed2d.analysis import AnalysisError, analyze
     from bed2d.analysis.closure import compare_laws
     lines = ["", "## The fitted laws, term by term", "",
              "| engine | d1/D_b (joint fit) | (k/m)/(g/D_b) | law | F0/(m g) | (k/m)/(g/D_b) | D_b/d1 | r | "
@@ -139,7 +138,7 @@ def law_terms(found: dict[str, list[Run]]) -> str:
     for engine, runs in found.items():
         try:
             res = analyze(runs)
-        except Exception as exc:  # too few drops for the decomposition: say so in the table
+        except AnalysisError as exc:  # too few drops for the decomposition: say so in the table
             lines.append(f"| {engine} | {exc} |")
             continue
         laws = compare_laws(res.drops)
