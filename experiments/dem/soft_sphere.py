@@ -448,7 +448,7 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
         for seed in sorted({job[1].bed.seed for job in todo}):
             bed2d.get_bed(base.replace(bed={"seed": seed}).bed, base.solver)  # settled once, then cached
         beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
-        waits = [pool.submit(bed_task, job[1].replace(drop={"height": 0.0}), model, job[3], ranks, preparation)
+        waits = [pool.submit(bed_task, job[1], model, job[3], ranks, preparation)
                  for job in beds.values()]
         for f in waits:
             print(f.result(), flush=True)
