@@ -50,22 +50,30 @@ def main(argv=None) -> int:
     # the quick bed's projectile is 3 grains across and stops within 1.5 D_b: fit shallower depths
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     settings = [(c, v) for c in controls for v in (c.quick_values if args.quick else c.values)]
-    total = 0.0
+    total, planned = 0.0, {}
     for control, value in settings:
         cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)
+        name = setting_name(control, value)
+        if cfg in planned:
+            print(f"{name}: the configuration of {planned[cfg]}, its drops reused")
+            continue
+        planned[cfg] = name
         cost = relative_cost(cfg, base) * len(spec.configs(cfg))
         total += cost
-        print(f"{setting_name(control, value)}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, "
+        print(f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, "
               f"{cfg.drop_iterations} iterations, {len(spec.configs(cfg))} drops, about {cost:.0f} default drops")
     print(f"in all about {total:.0f} default drops")
     if args.plan:
         return 0
-    rows, runs_by_setting = [], {}
+    rows, runs_by_setting, done = [], {}, {}  # done: the base sits in every control, so it runs once
     for control, value in settings:
         cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)
-        out = args.out / setting_name(control, value)
-        row, runs = run_setting(cfg, spec, out, options, workers=args.workers, scheduler=args.scheduler,
-                                progress=Progress(quiet=args.quick))
+        if cfg in done:
+            row, runs = done[cfg]
+        else:
+            out = args.out / setting_name(control, value)
+            row, runs = done[cfg] = run_setting(cfg, spec, out, options, workers=args.workers,
+                                                scheduler=args.scheduler, progress=Progress(quiet=args.quick))
         rows.append({"control": control.name, "value": value, **row})
         runs_by_setting[(control.name, value)] = runs
         write_csv(args.out / "scaling.csv", rows)  # after every setting: nothing lost on a crash

@@ -55,6 +55,15 @@ def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_pa
     assert setting_config(Config(), CONTROLS["gravity"], 2.0, 7.0).bed.gravity == 2 * 9.81
 
 
+def test_the_base_configuration_runs_once_though_every_control_holds_it():
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--plan"],
+                          capture_output=True, text=True, timeout=60)
+    lines = proc.stdout.splitlines()
+    reused = [line.split(":")[0] for line in lines if "drops reused" in line]
+    assert proc.returncode == 0 and reused == ["friction-0.5", "gravity-1"]
+    assert "the configuration of size-8" in lines[[line.split(":")[0] for line in lines].index("gravity-1")]
+
+
 @pytest.mark.slow
 def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_dir):
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
