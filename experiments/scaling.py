@@ -79,9 +79,9 @@ def main(argv=None) -> int:
         write_csv(args.out / "scaling.csv", rows)  # after every setting: nothing lost on a crash
     fits = exponents(rows)
     write_csv(args.out / "exponents.csv", fits)
-    text = markdown(rows, fits, "python experiments/scaling.py " + " ".join(argv or sys.argv[1:]))
+    text = markdown(rows, fits, runs_by_setting, "python experiments/scaling.py " + " ".join(argv or sys.argv[1:]))
     write_markdown(args.out / "scaling.md", text)
-    paths = figures(rows, runs_by_setting, args.out)
+    paths = figures(rows, fits, runs_by_setting, args.out)
     print(text)
     print(f"wrote {args.out / 'scaling.csv'}, exponents.csv, scaling.md, {', '.join(p.name for p in paths)}")
     return 0

@@ -13,8 +13,10 @@ import pytest
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, expected_depth,  # noqa: E402
-                                fit_power_law, setting_config)
+from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
+                                collapse_scatter, expected_depth, fit_power_law, height_exponents, setting_config)
+
+from types import SimpleNamespace  # noqa: E402
 
 from bed2d import Config  # noqa: E402
 
@@ -27,6 +29,27 @@ def test_a_power_law_is_recovered_with_an_interval_that_holds_it():
     assert fit.ci95[0] < 0.5 < fit.ci95[1] and abs(fit.exponent - 0.5) < 0.05
     assert fit.n_settings == 4 and fit.n_drops == 96
     assert fit_power_law(x[:2], y[:2], y[:2] * 0.02, 48) is None  # two points: no interval
+
+
+def _drops(ratio: float, beta: float, seeds=(1, 2)) -> list:
+    """Drops that obey d/D_b = 0.4 (rho_b/rho_g)^0.5 (H/D_b)^beta exactly, H = h + d."""
+    base = Config()
+    d_b, out = base.projectile.diameter, []
+    for seed in seeds:
+        for H in np.array([1.0, 2.0, 4.0, 8.0]) * d_b:
+            d = 0.4 * ratio ** 0.5 * (H / d_b) ** beta * d_b
+            cfg = base.replace(bed={"seed": seed}, drop={"height": H - d},
+                               projectile={"density": ratio * base.bed.grain_density})
+            out.append(SimpleNamespace(config=cfg, summary=SimpleNamespace(final_depth=d)))
+    return out
+
+
+def test_the_height_exponent_and_the_collapse_recover_an_exact_scaling():
+    light, heavy = _drops(1.5, 0.4), _drops(6.0, 0.4)
+    assert height_exponents(light) == pytest.approx([0.4, 0.4], abs=1e-9)
+    right = [collapse_points(runs, {"density": 0.5, "beta": 0.4}) for runs in (light, heavy)]
+    wrong = [collapse_points(runs, {"density": 0.0, "beta": 0.4}) for runs in (light, heavy)]
+    assert collapse_scatter(right) < 1e-9 < 0.1 < collapse_scatter(wrong)
 
 
 def test_every_setting_gets_a_box_wide_and_deep_enough():
@@ -86,4 +109,5 @@ def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_di
     assert float(fits["final_depth/D_b"]["exponent"]) > 0
     text = (tmp_path / "scaling.md").read_text()
     assert f"{float(fits['final_depth/D_b']['exponent']):.2f} [" in text
+    assert "rms" in text.split("Collapse")[1] and all(0 < float(r["beta"]) < 1 for r in rows)
     assert (tmp_path / "collapse.png").exists() and (tmp_path / "scaling.png").exists()

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.record import atomic_write
-from .study import CONTROLS
+from .study import CONTROLS, UEHARA, collapse_points, collapse_scatter, two_d_depth_exponents
 
 
 def _pm(row: dict, key: str, digits: int = 3) -> str:
@@ -19,19 +19,21 @@ def _pm(row: dict, key: str, digits: int = 3) -> str:
     return f"{v:.{digits}g} ± {se:.2g}" if isinstance(se, float) and math.isfinite(se) else f"{v:.{digits}g}"
 
 
-def markdown(rows: list[dict], fits: list[dict], command: str) -> str:
-    """scaling.md: every setting, then every exponent with its 95 % interval and the drops behind it."""
+def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command: str) -> str:
+    """scaling.md: every setting, every exponent with its 95 % interval and the drops behind it, and how
+    well the depth scalings collapse the drops."""
     lines = ["# 2D scaling of the force law", "", f"Made by `{command}`.", "",
              "Errors are standard errors over bed realizations; exponents are weighted log-log fits with "
              "95 % intervals (Student's t on settings - 2 degrees of freedom).", "",
              "| setting | drops | beds | box W x H [D_b] | d1/D_b | (k/m)/(g/D_b) | C | kappa | d/D_b at top speed | "
-             "t_stop/T_c | floor clearance [D_b] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "t_stop/T_c | beta | floor clearance [D_b] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         flag = "" if r.get("floor_clearance/D_b", 0) >= 2 else " (under 2)"
         lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | {r['n_drops']} | {r['n_beds']} | "
                      f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {_pm(r, 'd1/D_b')} | "
                      f"{_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | {_pm(r, 'final_depth/D_b')} | "
-                     f"{_pm(r, 'stop_time/T_c')} | {r.get('floor_clearance/D_b', math.nan):.2f}{flag} |")
+                     f"{_pm(r, 'stop_time/T_c')} | {_pm(r, 'beta', 2)} | "
+                     f"{r.get('floor_clearance/D_b', math.nan):.2f}{flag} |")
     lines += ["", "| control | quantity | 2D exponent [95 %] | settings | drops | 3D | 3D claim |",
               "|---|---|---|---|---|---|---|"]
     for f in fits:
@@ -40,18 +42,41 @@ def markdown(rows: list[dict], fits: list[dict], command: str) -> str:
         three = f"{f['3d_exponent']:g}" if math.isfinite(f["3d_exponent"]) else ""
         lines.append(f"| {f['control']} | {f['quantity']} | {exp} | {f['settings']} | {f['drops']} | {three} | "
                      f"{f['3d_claim']} |")
+    return "\n".join(lines) + "\n" + collapse_text(rows, fits, runs_by_setting)
+
+
+def collapse_text(rows: list[dict], fits: list[dict], runs_by_setting: dict) -> str:
+    """How well the 3D and the fitted 2D depth scalings put every setting's drops on one curve."""
+    lines = ["", "beta: d ~ H^beta on each bed, H = h + d (3D: 1/3). Collapse of every drop from h > 0 "
+             "(collapse.png), rms of log(d/D_b) about one power law:", ""]
+    for label, exps in (("3D (Uehara et al.)", UEHARA), ("2D fitted", two_d_depth_exponents(rows, fits))):
+        points = [collapse_points(runs, exps) for runs in distinct(runs_by_setting).values()]
+        terms = " ".join(f"({CONTROLS[k].symbol})^{v:.2f}" for k, v in exps.items() if k != "beta")
+        lines.append(f"- {label}: d/D_b against {terms} (H/D_b)^{exps['beta']:.2f}: "
+                     f"rms {collapse_scatter(points):.3f}" if points else f"- {label}: no drops")
     return "\n".join(lines) + "\n"
 
 
-def figures(rows: list[dict], runs_by_setting: dict, out: Path) -> list[Path]:
-    """scaling.png (each quantity against each control, log-log) and collapse.png (d/D_b against the
-    scaled drop distance (1/mu) (rho_b/rho_g)^(1/2) (H/D_b)^(1/3) of Uehara et al., H = h + d)."""
+def distinct(runs_by_setting: dict) -> dict:
+    """The settings with drops of their own: the base configuration sits in every control, run once."""
+    seen, out = set(), {}
+    for key, runs in runs_by_setting.items():
+        if runs and id(runs) not in seen:
+            seen.add(id(runs))
+            out[key] = runs
+    return out
+
+
+def figures(rows: list[dict], fits: list[dict], runs_by_setting: dict, out: Path) -> list[Path]:
+    """scaling.png (each quantity against each control, log-log, with its fitted power law) and
+    collapse.png (d/D_b against the 3D scaled drop distance of Uehara et al. and against the 2D fitted one)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = [n for n in CONTROLS if any(r["control"] == n for r in rows)]
     shown = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b")
+    fit_of = {(f["control"], f["quantity"]): f for f in fits}
     fig, axes = plt.subplots(len(shown), max(1, len(names)), figsize=(4 * max(1, len(names)), 9), squeeze=False)
     for j, name in enumerate(names):
         mine = [r for r in rows if r["control"] == name]
@@ -61,6 +86,12 @@ def figures(rows: list[dict], runs_by_setting: dict, out: Path) -> list[Path]:
             y = np.array([r.get(q, math.nan) for r in mine], dtype=float)
             e = np.array([r.get(f"{q}_se", math.nan) for r in mine], dtype=float)
             ax.errorbar(x, y, np.nan_to_num(e), marker="o", capsize=3, ls="none")
+            f = fit_of.get((CONTROLS[name].symbol, q))
+            if f and math.isfinite(f["exponent"]):
+                xs = np.geomspace(x.min(), x.max(), 20)
+                ax.plot(xs, f["prefactor"] * xs ** f["exponent"], "-", lw=1,
+                        label=f"exponent {f['exponent']:.2f} [{f['ci95_low']:.2f}, {f['ci95_high']:.2f}]")
+                ax.legend(fontsize=7)
             ax.set_xscale("log"), ax.set_yscale("log")
             ax.set_xlabel(CONTROLS[name].symbol), ax.set_ylabel(q)
     fig.tight_layout()
@@ -68,19 +99,16 @@ def figures(rows: list[dict], runs_by_setting: dict, out: Path) -> list[Path]:
     fig.savefig(paths[0], dpi=110)
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    for (name, value), runs in runs_by_setting.items():
-        cfg = runs[0].config
-        d_b = cfg.projectile.diameter
-        ratio = cfg.projectile.density / cfg.bed.grain_density
-        s = [r.summary for r in runs]
-        h = np.array([r.config.drop.height for r in runs])
-        d = np.array([x.final_depth for x in s])
-        x = (1 / cfg.bed.friction) * math.sqrt(ratio) * ((h + d) / d_b) ** (1 / 3)
-        ax.plot(x, d / d_b, "o", ms=3, label=f"{CONTROLS[name].symbol} = {value:g}")
-    ax.set_xlabel("(1/mu) (rho_b/rho_g)^(1/2) (H/D_b)^(1/3)")
-    ax.set_ylabel("d / D_b")
-    ax.legend(fontsize=6)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    for ax, (title, exps) in zip(axes, (("3D (Uehara et al.)", UEHARA),
+                                        ("2D fitted", two_d_depth_exponents(rows, fits)))):
+        for (name, value), runs in distinct(runs_by_setting).items():
+            x, y = collapse_points(runs, exps)
+            ax.plot(x, y, "o", ms=3, label=f"{CONTROLS[name].symbol} = {value:g}")
+        terms = " ".join(f"({CONTROLS[k].symbol})^{v:.2f}" for k, v in exps.items() if k != "beta")
+        ax.set_xscale("log"), ax.set_yscale("log")
+        ax.set_xlabel(f"{terms} (H/D_b)^{exps['beta']:.2f}"), ax.set_ylabel("d / D_b"), ax.set_title(title)
+    axes[0].legend(fontsize=6)
     fig.tight_layout()
     paths.append(out / "collapse.png")
     fig.savefig(paths[1], dpi=110)

@@ -126,7 +126,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
     """The sweep of one setting (resumable): its fitted numbers, SI and dimensionless, and its drops at rest."""
     sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
     runs = [r for r in sweep.runs if r.ok]
-    d_b = cfg.projectile.diameter
+    d_b, g = cfg.projectile.diameter, cfg.bed.gravity
     row = {"n_drops": len(runs), "n_beds": len({r.config.bed.seed for r in runs}), "n_grains": None,
            "width/D_b": cfg.bed.width / d_b, "fill_depth/D_b": cfg.bed.fill_depth / d_b,
            "iterations": cfg.drop_iterations, "layers": grain_layers(cfg.bed),
@@ -136,17 +136,19 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         top = max(r.summary.impact_speed for r in runs)
         at_top = [r.summary for r in runs if math.isclose(r.summary.impact_speed, top, rel_tol=1e-6)]
         depth = np.array([s.final_depth for s in at_top]) / d_b
-        stop = np.array([s.stop_time for s in at_top]) / math.sqrt(d_b / G)
-        row.update({"top_speed/V_c": top / math.sqrt(G * d_b),
+        stop = np.array([s.stop_time for s in at_top]) / math.sqrt(d_b / g)
+        beta = height_exponents(runs)
+        row.update({"top_speed/V_c": top / math.sqrt(g * d_b),
                     "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": _se(depth),
                     "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": _se(stop),
-                    "floor_clearance/D_b": float(cfg.bed.fill_depth / d_b - depth.max())})
+                    "floor_clearance/D_b": float(cfg.bed.fill_depth / d_b - depth.max()),
+                    "beta": float(beta.mean()) if len(beta) else math.nan, "beta_se": _se(beta)})
     try:
         res = analyze(runs, options, bed=bed_summary(runs), close=True)
     except AnalysisError as exc:
         row["analysis"] = str(exc)
         return row, runs
-    scale = d_b / G
+    scale = d_b / g
     c, c_se = res.c, res.c_se_realizations
     row.update({"d1/D_b": res.drag_length / d_b, "d1/D_b_se": (c_se / c ** 2 / d_b) if c > 0 else math.nan,
                 "(k/m)/(g/D_b)": res.k_over_m * scale, "(k/m)/(g/D_b)_se": res.k_over_m_se_realizations * scale,
@@ -157,6 +159,56 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
     law = res.closure.closures["paper_entry"].law.parameters(d_b) if res.closure else {}
     row.update({f"law {k}": law.get(k, math.nan) for k in ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")})
     return row, runs
+
+
+def height_exponents(runs) -> np.ndarray:
+    """beta of d ~ H^beta on each bed (Uehara et al. 2003: 1/3 in 3D), H = h + d the total drop distance,
+    fitted on log-log axes over the bed's drops from h > 0."""
+    by_bed: dict[int, list] = {}
+    for r in runs:
+        if r.config.drop.height > 0:
+            d = r.summary.final_depth
+            by_bed.setdefault(r.config.bed.seed, []).append((r.config.drop.height + d, d))
+    return np.array([np.polyfit(np.log(H), np.log(d), 1)[0]
+                     for H, d in (np.array(p).T for p in by_bed.values() if len(p) >= 3)])
+
+
+UEHARA = {"friction": -1.0, "density": 0.5, "beta": 1 / 3}
+"""The 3D depth scaling d/D_b ~ (1/mu) (rho_b/rho_g)^(1/2) (H/D_b)^(1/3) (Uehara et al. 2003) as exponents."""
+
+
+def control_values(cfg: Config) -> dict[str, float]:
+    """Each control's value in a configuration."""
+    return {"size": cfg.projectile.diameter / cfg.bed.grain_diameter,
+            "density": cfg.projectile.density / cfg.bed.grain_density,
+            "friction": cfg.bed.friction, "gravity": cfg.bed.gravity / G}
+
+
+def collapse_points(runs, exps: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """The drops from h > 0 as x = prod(control^exponent) (H/D_b)^beta and d/D_b, H = h + d."""
+    runs = [r for r in runs if r.config.drop.height > 0]
+    d_b = runs[0].config.projectile.diameter
+    scale = math.prod(v ** exps.get(name, 0.0) for name, v in control_values(runs[0].config).items())
+    d = np.array([r.summary.final_depth for r in runs])
+    H = np.array([r.config.drop.height for r in runs]) + d
+    return scale * (H / d_b) ** exps["beta"], d / d_b
+
+
+def collapse_scatter(points: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """How far the settings' drops lie from one curve: the rms of log(d/D_b) about one straight line
+    in log x, over every drop."""
+    x, y = (np.log(np.concatenate(a)) for a in zip(*points))
+    return float(np.sqrt(np.mean((y - np.polyval(np.polyfit(x, y, 1), x)) ** 2)))
+
+
+def two_d_depth_exponents(rows: list[dict], fits: list[dict]) -> dict[str, float]:
+    """The 2D counterpart of UEHARA: the fitted exponents of the final depth on each control and the
+    median of the settings' beta."""
+    symbols = {c.symbol: name for name, c in CONTROLS.items()}
+    exps = {symbols[f["control"]]: f["exponent"] for f in fits
+            if f["quantity"] == "final_depth/D_b" and math.isfinite(f["exponent"])}
+    exps["beta"] = float(np.nanmedian([r.get("beta", math.nan) for r in rows]))
+    return exps
 
 
 def _se(x: np.ndarray) -> float:
@@ -172,6 +224,7 @@ class PowerLaw:
     ci95: tuple[float, float]
     n_settings: int
     n_drops: int
+    prefactor: float = math.nan  # A, in the units of y
 
 
 def fit_power_law(x, y, y_se, n_drops: int) -> PowerLaw | None:
@@ -194,7 +247,7 @@ def fit_power_law(x, y, y_se, n_drops: int) -> PowerLaw | None:
         scale = chi2 / dof if dof > 0 else math.inf
     half = stats.t.ppf(0.975, dof) * math.sqrt(cov[1, 1] * scale) if dof > 0 else math.inf
     b = float(coef[1])
-    return PowerLaw(b, (b - half, b + half), int(ok.sum()), n_drops)
+    return PowerLaw(b, (b - half, b + half), int(ok.sum()), n_drops, float(np.exp(coef[0])))
 
 
 def exponents(rows: list[dict]) -> list[dict]:
@@ -210,6 +263,7 @@ def exponents(rows: list[dict]) -> list[dict]:
             claim = control.three_d.get(q)
             out.append({"control": control.symbol, "quantity": q,
                         "exponent": fit.exponent if fit else math.nan,
+                        "prefactor": fit.prefactor if fit else math.nan,
                         "ci95_low": fit.ci95[0] if fit else math.nan, "ci95_high": fit.ci95[1] if fit else math.nan,
                         "settings": fit.n_settings if fit else len(mine), "drops": sum(r["n_drops"] for r in mine),
                         "3d_exponent": claim[0] if claim else math.nan, "3d_claim": claim[1] if claim else ""})
