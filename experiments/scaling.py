@@ -72,7 +72,7 @@ def main(argv=None) -> int:
             row, runs = done[cfg]
         else:
             out = args.out / setting_name(control, value)
-            row, runs = done[cfg] = run_setting(cfg, spec, out, options, workers=args.workers,
+            row, runs = done[cfg] = run_setting(cfg, spec, out, options, not args.quick, workers=args.workers,
                                                 scheduler=args.scheduler, progress=Progress(quiet=args.quick))
         rows.append({"control": control.name, "value": value, **row})
         runs_by_setting[(control.name, value)] = runs

@@ -14,7 +14,7 @@ EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
 from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
-                                collapse_scatter, expected_depth, fit_power_law, height_exponents, setting_config)
+                                collapse_scatter, deepened, expected_depth, fit_power_law, height_exponents, setting_config)
 
 from types import SimpleNamespace  # noqa: E402
 
@@ -65,6 +65,16 @@ def test_every_setting_gets_a_box_wide_and_deep_enough():
     assert heavy.projectile.density == 12 * heavy.bed.grain_density and heavy.bed.fill_depth > base.bed.fill_depth
     loose = setting_config(base, CONTROLS["friction"], 0.1, 7.0)
     assert loose.bed.friction == loose.bed.wall_friction == 0.1 and loose.projectile.friction == 0.5
+
+
+def test_a_setting_whose_drops_come_near_the_floor_is_deepened_past_the_clearance():
+    cfg = setting_config(Config(), CONTROLS["density"], 6.0, 7.0)
+    d_b = cfg.projectile.diameter
+    near = [SimpleNamespace(summary=SimpleNamespace(final_depth=cfg.bed.fill_depth - 1.2 * d_b))]
+    deeper = deepened(cfg, near)
+    assert deeper.bed.fill_depth - near[0].summary.final_depth >= (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b - 1e-12
+    assert deeper.bed.width == cfg.bed.width and deeper.projectile == cfg.projectile
+    assert deepened(deeper, near) is None
 
 
 def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_path):

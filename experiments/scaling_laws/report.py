@@ -26,15 +26,21 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
              "Errors are standard errors over bed realizations; exponents are weighted log-log fits with "
              "95 % intervals (Student's t on settings - 2 degrees of freedom).", "",
              "| setting | drops | beds | box W x H [D_b] | d1/D_b | (k/m)/(g/D_b) | C | kappa | d/D_b at top speed | "
-             "t_stop/T_c | beta | floor clearance [D_b] |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "t_stop/T_c | beta | floor clearance [D_b] | cost [core-min] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         flag = "" if r.get("floor_clearance/D_b", 0) >= 2 else " (under 2)"
         lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | {r['n_drops']} | {r['n_beds']} | "
                      f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {_pm(r, 'd1/D_b')} | "
                      f"{_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | {_pm(r, 'final_depth/D_b')} | "
                      f"{_pm(r, 'stop_time/T_c')} | {_pm(r, 'beta', 2)} | "
-                     f"{r.get('floor_clearance/D_b', math.nan):.2f}{flag} |")
-    lines += ["", "| control | quantity | 2D exponent [95 %] | settings | drops | 3D | 3D claim |",
+                     f"{r.get('floor_clearance/D_b', math.nan):.2f}{flag} | {r['wall_time'] / 60:.1f}"
+                     + (f" (deepened {r['deepened']}x)" if r.get("deepened") else "") + " |")
+    own = [r for r in rows if (r["control"], r["value"]) in distinct(runs_by_setting)]
+    lines += ["", f"{sum(r['n_drops'] for r in own)} drops in {len(own)} configurations (the base is one of "
+              f"them, shared by every control), {sum(r['wall_time'] for r in own) / 3600:.1f} core-hours of "
+              "drops (the drops' own wall times, settling not counted).",
+              "", "| control | quantity | 2D exponent [95 %] | settings | drops | 3D | 3D claim |",
               "|---|---|---|---|---|---|---|"]
     for f in fits:
         exp = (f"{f['exponent']:.2f} [{f['ci95_low']:.2f}, {f['ci95_high']:.2f}]" if math.isfinite(f["exponent"])

@@ -36,6 +36,10 @@ MIN_WIDTH_IN_DB = 16
 FLOOR_CLEARANCE_IN_DB = 2.0
 DEPTH_AT_7_VC = 2.73
 """d/D_b of the default at 7 sqrt(g D_b) (docs/validation.md), from which each setting's depth is guessed."""
+DENSITY_DEPTH_EXPONENT = 0.75
+"""The guess's d/D_b ~ (rho_b/rho_g)^0.75, as this study's rho_b/rho_g = 1.5-6 settings go (3D: 0.5)."""
+MAX_DEEPENINGS = 2
+"""How many times a setting whose drops came too near the floor is run again in a deeper box."""
 
 
 @dataclass(frozen=True)
@@ -90,10 +94,11 @@ QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)", "C", "kappa", "final_depth/D_b", "stop_
 
 
 def expected_depth(cfg: Config, max_speed: float) -> float:
-    """A guess of the deepest final depth [D_b]: the default's, scaled as in 3D (sqrt of the density ratio,
-    1/sqrt(mu)) and linearly in the impact speed."""
+    """A guess of the deepest final depth [D_b]: the default's, scaled with the density ratio, as
+    1/sqrt(mu), and linearly in the impact speed. A wrong guess costs a rerun (:func:`deepened`)."""
     density = cfg.projectile.density / cfg.bed.grain_density / (7800 / 2500)
-    return DEPTH_AT_7_VC * max_speed / 7 * math.sqrt(density) * math.sqrt(0.5 / max(cfg.bed.friction, 0.05))
+    return (DEPTH_AT_7_VC * max_speed / 7 * density ** DENSITY_DEPTH_EXPONENT
+            * math.sqrt(0.5 / max(cfg.bed.friction, 0.05)))
 
 
 def setting_config(base: Config, control: Control, value: float, max_speed: float, box_rules: bool = True) -> Config:
@@ -106,6 +111,17 @@ def setting_config(base: Config, control: Control, value: float, max_speed: floa
     width = max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b)
     fill = max(cfg.bed.fill_depth, math.ceil(depth / d) * d)
     return cfg.replace(bed={"width": round(width, 9), "fill_depth": round(fill, 9)})
+
+
+def deepened(cfg: Config, runs) -> Config | None:
+    """The configuration in a pile deep enough for the deepest of ``runs`` to stop FLOOR_CLEARANCE_IN_DB
+    (plus half a D_b of margin) above the floor, or None when it already is."""
+    d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
+    deepest = max((r.summary.final_depth for r in runs), default=0.0)
+    if cfg.bed.fill_depth - deepest >= FLOOR_CLEARANCE_IN_DB * d_b:
+        return None
+    fill = math.ceil((deepest + (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b) / d) * d
+    return cfg.replace(bed={"fill_depth": round(fill, 9)})
 
 
 def relative_cost(cfg: Config, base: Config) -> float:
@@ -121,16 +137,27 @@ def setting_name(control: Control, value: float) -> str:
     return f"{control.name}-{value:g}"
 
 
-def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None,
+def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None, box_rules: bool = True,
                 **sweep_kwargs) -> tuple[dict, list]:
-    """The sweep of one setting (resumable): its fitted numbers, SI and dimensionless, and its drops at rest."""
-    sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
-    runs = [r for r in sweep.runs if r.ok]
+    """The sweep of one setting (resumable), with ``box_rules`` deepened and run again while its drops come
+    too near the floor: its fitted numbers, SI and dimensionless, and its drops at rest. wall_time counts
+    every run."""
+    wall_time = 0.0
+    for deepenings in range(MAX_DEEPENINGS + 1 if box_rules else 1):
+        sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
+        runs = [r for r in sweep.runs if r.ok]
+        wall_time += sum(r.wall_time for r in sweep.runs)
+        deeper = deepened(cfg, runs)
+        if deeper is None or deepenings == MAX_DEEPENINGS or not box_rules:
+            break
+        print(f"{out.name}: a drop came nearer than {FLOOR_CLEARANCE_IN_DB:g} D_b to the floor; again in a pile "
+              f"{deeper.bed.fill_depth * 100:.1f} cm deep")
+        cfg = deeper
     d_b, g = cfg.projectile.diameter, cfg.bed.gravity
     row = {"n_drops": len(runs), "n_beds": len({r.config.bed.seed for r in runs}), "n_grains": None,
            "width/D_b": cfg.bed.width / d_b, "fill_depth/D_b": cfg.bed.fill_depth / d_b,
            "iterations": cfg.drop_iterations, "layers": grain_layers(cfg.bed),
-           "wall_time": float(sum(r.wall_time for r in sweep.runs))}
+           "wall_time": wall_time, "deepened": deepenings}
     if runs:
         row["n_grains"] = runs[0].bed_stats.get("n_grains")
         top = max(r.summary.impact_speed for r in runs)
@@ -141,7 +168,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         row.update({"top_speed/V_c": top / math.sqrt(g * d_b),
                     "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": _se(depth),
                     "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": _se(stop),
-                    "floor_clearance/D_b": float(cfg.bed.fill_depth / d_b - depth.max()),
+                    "floor_clearance/D_b": float(cfg.bed.fill_depth - max(r.summary.final_depth for r in runs)) / d_b,
                     "beta": float(beta.mean()) if len(beta) else math.nan, "beta_se": _se(beta)})
     try:
         res = analyze(runs, options, bed=bed_summary(runs), close=True)
