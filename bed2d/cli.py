@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _series_parser(sub, "check", "run the physics trend checks on a configuration; exit 1 if one fails",
                        "out/check", "where the drops and check.json go; reruns reuse its drops",
                        defaults=CHECK_SET)
+    p.add_argument("--scaling", action="store_true",
+                   help="also check (g), that a denser projectile goes deeper: the same drops by a projectile "
+                        "half as dense, kept in DIR-lighter (about 70 %% more time)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
@@ -293,7 +296,7 @@ def cmd_check(args) -> int:
     spec = _series_spec(args)
     options = _options(args)
     _check_execution(args, spec.configs(cfg))
-    _, trends, res = _run(check, cfg, out, spec, options, progress=_progress(args), **_run_options(args))
+    _, trends, res = _run(check, cfg, out, spec, options, args.scaling, progress=_progress(args), **_run_options(args))
     print(format_table(trends))
     if res is not None and res.closure:
         from .output.report import closure_headline

@@ -1,8 +1,8 @@
 """The physics trend suite: `bed2d check` on the default configuration, one test per trend.
 
-The drops (`bed2d check`'s default set: 6 bed realizations x 8 impact speeds, about
-10 minutes on 2 cores) are computed once per test session through the command line,
-exactly as a user's CI would.
+The drops (`bed2d check --scaling`'s default set: 6 bed realizations x 8 impact speeds, twice,
+the second time by a projectile half as dense; about 17 minutes on 2 cores) are computed once
+per test session through the command line, exactly as a user's CI would.
 """
 
 import json
@@ -24,14 +24,14 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 @pytest.fixture(scope="session")
 def default_check(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("check")
-    code = main(["check", "--out", str(out), "--quiet", "--cache-dir", str(cache_dir)])
+    code = main(["check", "--out", str(out), "--quiet", "--cache-dir", str(cache_dir), "--scaling"])
     trends = {t["label"]: t for t in json.loads((out / "check.json").read_text())}
     return code, trends
 
 
 @pytest.mark.trends
 @pytest.mark.slow
-@pytest.mark.parametrize("label", LABELS)
+@pytest.mark.parametrize("label", LABELS + ["(g)"])
 def test_default_configuration_trend(default_check, label):
     _, trends = default_check
     t = trends[label]
@@ -230,3 +230,35 @@ def test_check_on_drops_that_cannot_carry_the_analysis_fails_with_its_reason(tmp
     assert code == 1 and re.search(r"^analysis .*FAIL .*fewer than 2 fixed depths are reached", out, re.M), out
     table = json.loads((tmp_path / "o" / "check.json").read_text())
     assert [t["label"] for t in table] == ["analysis"] and not table[0]["passed"]
+
+
+def test_depth_grows_with_density_reads_the_exponent_of_paired_drops():
+    from bed2d.analysis.trends import depth_grows_with_density
+    rng = np.random.default_rng(1)
+    heights = [0.0, 0.05, 0.1, 0.2]
+    light = [(seed, h, 0.01 + 0.05 * h) for seed in (1, 2, 3, 4) for h in heights]
+    heavy = [(seed, h, d * 2 ** 0.7 * (1 + 0.03 * rng.standard_normal())) for seed, h, d in light]
+    t = depth_grows_with_density(heavy, light, 2.0)
+    b, lo, hi = map(float, re.findall(r"-?\d+\.\d+", t.measured)[:3])
+    assert t.passed and lo < 0.7 < hi and abs(b - 0.7) < 0.05 and "over 4 beds" in t.measured
+    same = [(seed, h, d * (1 + 0.03 * rng.standard_normal())) for seed, h, d in light]
+    assert not depth_grows_with_density(same, light, 2.0).passed  # no density dependence: b about 0
+    assert not depth_grows_with_density(heavy[:4], light, 2.0).passed  # one bed: no interval
+
+
+def test_check_with_scaling_drops_a_lighter_projectile_beside_the_check(tmp_path, cache_dir, capsys):
+    from conftest import tiny_config
+    from bed2d.analysis.trends import depth_grows_with_density
+    from bed2d.record import load_runs
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_config().to_toml())
+    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
+                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling"])
+    table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
+    assert list(table) == LABELS + ["(g)"] and code in (0, 1)
+    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in load_runs(p)]
+             for p in (tmp_path / "o", tmp_path / "o-lighter")]
+    assert {r.config.projectile.density for r in load_runs(tmp_path / "o-lighter")} == {
+        tiny_config().projectile.density / 2}
+    assert table["(g)"]["measured"] == depth_grows_with_density(*drops, 2.0).measured
+    assert "(g)" in capsys.readouterr().out

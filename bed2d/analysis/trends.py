@@ -17,7 +17,10 @@ it applied, so a failure reads as physics, not as a bare assertion:
 (d) the friction term rises with depth: k/m > 0, its 95 % interval excludes 0;
 (e) the acceleration jump at stoppage grows with final depth (slope more than
     JUMP_SLOPE_SIGMAS standard errors above 0);
-(f) final depth against |v0| is a line with R^2 >= DEPTH_SPEED_R2_MIN.
+(f) final depth against |v0| is a line with R^2 >= DEPTH_SPEED_R2_MIN;
+(g) with ``bed2d check --scaling`` only: the scaling study's density result (docs/scaling.md), the
+    final depth grows as a power b > 0 of the projectile's density, the same beds and heights dropped
+    on by a projectile DENSITY_SCALING_FACTOR times as dense.
 """
 
 from __future__ import annotations
@@ -37,6 +40,8 @@ Z95 = float(stats.norm.isf(0.025))
 """Half-width of a two-sided 95 % interval in standard errors."""
 JUMP_SLOPE_SIGMAS = 2.0
 DEPTH_SPEED_R2_MIN = 0.95
+DENSITY_SCALING_FACTOR = 0.5
+"""``bed2d check --scaling`` drops a projectile this many times as dense as the configured one."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +111,31 @@ def check_trends(res: ForceLawResult, n_runs: int | None = None, failed: int = 0
                      f"R^2 {line.r2:.3f}, d0 = {line.intercept / D:.3f} D_b, alpha = {line.slope / tc:.3f} T_c",
                      f"R^2 >= {DEPTH_SPEED_R2_MIN}"))
     return out
+
+
+def depth_grows_with_density(heavy, light, density_ratio: float) -> Trend:
+    """Check (g): d ~ rho_b^b with b > 0, from paired drops.
+
+    heavy, light: (seed, height [m], final depth [m]) of every drop of the configured projectile and
+    of one ``density_ratio`` (> 1) times lighter, on the same beds from the same heights. b is
+    log(d / d_light) / log(density_ratio) of each pair from h > 0, averaged on each bed; its 95 %
+    interval is Student's t over the beds.
+    """
+    light_depth = {(seed, round(h, 12)): d for seed, h, d in light}
+    by_bed: dict[int, list[float]] = {}
+    for seed, h, d in heavy:
+        d_light = light_depth.get((seed, round(h, 12)), math.nan)
+        if h > 0 and d > 0 and d_light > 0:
+            by_bed.setdefault(seed, []).append(math.log(d / d_light) / math.log(density_ratio))
+    b = np.array([np.mean(v) for v in by_bed.values()])
+    if len(b) >= 2:
+        mean, half = float(b.mean()), float(stats.t.isf(0.025, len(b) - 1) * b.std(ddof=1) / math.sqrt(len(b)))
+    else:
+        mean, half = (float(b.mean()) if len(b) else math.nan), math.nan
+    return Trend("(g)", "a denser projectile goes deeper: d ~ rho_b^b, b > 0", bool(mean - half > 0),
+                 f"b = {mean:.2f} [95 %: {mean - half:.2f}, {mean + half:.2f}] over {len(b)} beds, "
+                 f"against a projectile {density_ratio:g} times lighter",
+                 "b's 95 % interval (t over beds) excludes 0")
 
 
 def drag_exists_at_every_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 
 from ..analysis import AnalysisError, AnalysisOptions, ForceLawResult, analyze
-from ..analysis.trends import Trend, check_trends
+from ..analysis.trends import DENSITY_SCALING_FACTOR, Trend, check_trends, depth_grows_with_density
 from ..record import Run, atomic_write, nan_to_none
 from ..spec import Config
 from .sweep import SweepResult, SweepSpec, group_key, run_sweep
@@ -57,12 +57,14 @@ def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, work
 
 
 def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptions | None = None,
-          **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
+          scaling: bool = False, **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
     """The drops of ``spec`` on ``base`` (reused where ``out`` has them), their analysis and the trend checks.
 
     check.json in ``out`` holds the table; forcelaw.json and summary.md the analysis, closed laws
     included. When the analysis is impossible the list holds one failed "analysis" trend that says
-    why, and the result is None. run_options: those of :func:`bed2d.execution.sweep.run_drops`.
+    why, and the result is None. scaling: also check (g) on the same drops by a lighter projectile,
+    kept in ``lighter_dir(out)`` (apart, so that no analysis of ``out`` mixes two projectiles).
+    run_options: those of :func:`bed2d.execution.sweep.run_drops`.
     """
     from ..output.report import bed_summary, excluded_runs, write_reports
     sweep = run_sweep(base, spec, out, **run_options)
@@ -76,9 +78,30 @@ def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptio
     except AnalysisError as exc:
         trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
                         "at least 3 drops at rest reaching 2 fixed depths")]
+    if scaling:
+        trends.append(density_trend(base, usable, spec, lighter_dir(out), **run_options))
     with atomic_write(Path(out) / "check.json") as fh:
         json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
     return sweep, trends, res
+
+
+def lighter_dir(out: str | Path) -> Path:
+    """Where ``check(..., scaling=True)`` keeps the lighter projectile's drops: beside ``out``."""
+    out = Path(out)
+    return out.with_name(f"{out.name}-lighter")
+
+
+def density_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, **run_options) -> Trend:
+    """Check (g): ``runs`` against the same drops by a projectile DENSITY_SCALING_FACTOR times as dense."""
+    light = base.replace(projectile={"density": base.projectile.density * DENSITY_SCALING_FACTOR})
+    sweep = run_sweep(light, spec, out, **run_options)
+    if sweep.failed or not all(r.ok for r in sweep.runs):
+        bad = len(sweep.failed) + sum(not r.ok for r in sweep.runs)
+        return Trend("(g)", "a denser projectile goes deeper", False,
+                     f"{bad} of the lighter projectile's drops failed (in {out})", "every drop at rest")
+    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in rs]
+             for rs in (runs, sweep.runs)]
+    return depth_grows_with_density(*drops, 1 / DENSITY_SCALING_FACTOR)
 
 
 def sweep_groups(spec: SweepSpec, sweep: SweepResult, out: str | Path,
