@@ -31,6 +31,16 @@ def test_a_power_law_is_recovered_with_an_interval_that_holds_it():
     assert fit_power_law(x[:2], y[:2], y[:2] * 0.02, 48) is None  # two points: no interval
 
 
+def test_the_exponent_interval_holds_the_true_exponent_95_percent_of_the_time():
+    rng = np.random.default_rng(2)
+    x, held = np.array([1.5, 3.0, 6.0]), 0
+    for _ in range(1000):
+        beds = 2.0 * x ** 0.5 * (1 + 0.1 * rng.standard_normal((4, 3)))  # 4 beds, 10 % scatter each
+        fit = fit_power_law(x, beds.mean(0), beds.std(0, ddof=1) / 2, 12, error_dof=3)
+        held += fit.ci95[0] < 0.5 < fit.ci95[1]
+    assert 950 <= held <= 995
+
+
 def _drops(ratio: float, beta: float, seeds=(1, 2)) -> list:
     """Drops that obey d/D_b = 0.4 (rho_b/rho_g)^0.5 (H/D_b)^beta exactly, H = h + d."""
     base = Config()
@@ -110,7 +120,7 @@ def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_di
     for quantity in ("final_depth/D_b", "(k/m)/(g/D_b)"):
         values = [float(r[quantity]) for r in rows]
         errors = [float(r[f"{quantity}_se"]) for r in rows]
-        again = fit_power_law([float(r["value"]) for r in rows], values, errors, 36)
+        again = fit_power_law([float(r["value"]) for r in rows], values, errors, 36, error_dof=2)  # 3 beds
         assert float(fits[quantity]["exponent"]) == pytest.approx(again.exponent, rel=1e-4)
         assert int(fits[quantity]["drops"]) == 36 and int(fits[quantity]["settings"]) == 3
         lo, hi = float(fits[quantity]["ci95_low"]), float(fits[quantity]["ci95_high"])

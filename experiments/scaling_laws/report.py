@@ -24,7 +24,8 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
     well the depth scalings collapse the drops."""
     lines = ["# 2D scaling of the force law", "", f"Made by `{command}`.", "",
              "Errors are standard errors over bed realizations; exponents are weighted log-log fits with "
-             "95 % intervals (Student's t on settings - 2 degrees of freedom).", "",
+             "95 % intervals: Student's t on beds - 1 degrees of freedom while the settings lie about the line "
+             "within their errors, else on settings - 2 with the errors scaled to the scatter.", "",
              "| setting | drops | beds | box W x H [D_b] | d1/D_b | (k/m)/(g/D_b) | C | kappa | d/D_b at top speed | "
              "t_stop/T_c | beta | floor clearance [D_b] | cost [core-min] |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

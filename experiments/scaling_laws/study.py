@@ -254,25 +254,32 @@ class PowerLaw:
     prefactor: float = math.nan  # A, in the units of y
 
 
-def fit_power_law(x, y, y_se, n_drops: int) -> PowerLaw | None:
-    """Weighted least squares of log y on log x; the 95 % interval is Student's t on n - 2 degrees of freedom,
-    with the errors scaled up by the fit's reduced chi^2 when it exceeds 1. None below 3 usable settings."""
+def fit_power_law(x, y, y_se, n_drops: int, error_dof: int | None = None) -> PowerLaw | None:
+    """Weighted least squares of log y on log x, None below 3 usable settings.
+
+    The 95 % interval is Student's t: on ``error_dof`` degrees of freedom (beds - 1: what each setting's
+    standard error rests on) while the settings lie about the line within their errors; where they
+    scatter beyond them (reduced chi^2 > 1), or carry none, the errors are scaled to the scatter and t
+    is on settings - 2. On 3 settings of 4 beds it holds the true exponent about 98 % of the time
+    (tests/test_scaling.py)."""
     x, y, se = (np.asarray(a, dtype=float) for a in (x, y, y_se))
     ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
     if ok.sum() < 3:
         return None
     lx, ly = np.log(x[ok]), np.log(y[ok])
     sigma = se[ok] / y[ok]
-    w = 1 / sigma ** 2 if np.isfinite(sigma).all() and (sigma > 0).all() else np.ones(ok.sum())
+    known = bool(np.isfinite(sigma).all() and (sigma > 0).all())
+    w = 1 / sigma ** 2 if known else np.ones(ok.sum())
     design = np.column_stack([np.ones_like(lx), lx])
     cov = np.linalg.inv(design.T @ (design * w[:, None]))
     coef = cov @ design.T @ (w * ly)
-    dof = ok.sum() - 2
-    chi2 = float(np.sum(w * (ly - design @ coef) ** 2))
-    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
-    if not np.isfinite(sigma).all():  # no per-setting errors: the scatter about the line is the error
-        scale = chi2 / dof if dof > 0 else math.inf
-    half = stats.t.ppf(0.975, dof) * math.sqrt(cov[1, 1] * scale) if dof > 0 else math.inf
+    dof = int(ok.sum()) - 2
+    reduced = float(np.sum(w * (ly - design @ coef) ** 2)) / dof
+    if known and reduced <= 1:
+        scale, t_dof = 1.0, error_dof or dof
+    else:
+        scale, t_dof = reduced, dof
+    half = stats.t.ppf(0.975, t_dof) * math.sqrt(cov[1, 1] * scale)
     b = float(coef[1])
     return PowerLaw(b, (b - half, b + half), int(ok.sum()), n_drops, float(np.exp(coef[0])))
 
@@ -286,7 +293,8 @@ def exponents(rows: list[dict]) -> list[dict]:
             continue
         for q in QUANTITIES:
             fit = fit_power_law([r["value"] for r in mine], [r.get(q, math.nan) for r in mine],
-                                [r.get(f"{q}_se", math.nan) for r in mine], sum(r["n_drops"] for r in mine))
+                                [r.get(f"{q}_se", math.nan) for r in mine], sum(r["n_drops"] for r in mine),
+                                error_dof=min(r["n_beds"] for r in mine) - 1)
             claim = control.three_d.get(q)
             out.append({"control": control.symbol, "quantity": q,
                         "exponent": fit.exponent if fit else math.nan,
