@@ -1,7 +1,7 @@
 """2D scaling laws: d1, k and the final depth against projectile size, density ratio, grain friction and gravity.
 
     python experiments/scaling.py [--controls size density friction] [--seeds 1 2 3 4] [--speeds 6]
-        [--workers N | --scheduler ADDRESS] [--out experiments/output/scaling] [--plan] [--quick]
+        [--skip SETTING ...] [--workers N | --scheduler ADDRESS] [--out experiments/output/scaling] [--plan] [--quick]
 
 One control at a time around the default (experiments/scaling_laws/study.py lists the values and the
 3D claims), each setting a resumable `bed2d sweep` of --seeds x --speeds impact speeds from 0 to 7
@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--controls", nargs="+", help=f"of {', '.join(CONTROLS)} (default: all; --quick: density)")
+    ap.add_argument("--skip", nargs="+", default=[], metavar="SETTING", help="settings to leave out, by the names "
+                    "--plan prints (e.g. friction-0.1)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--speeds", type=int, default=6, help="impact speeds from 0 to 7 sqrt(g D_b)")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
@@ -50,6 +52,12 @@ def main(argv=None) -> int:
     # the quick bed's projectile is 3 grains across and stops within 1.5 D_b: fit shallower depths
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     settings = [(c, v) for c in controls for v in (c.quick_values if args.quick else c.values)]
+    unknown = set(args.skip) - {setting_name(c, v) for c, v in settings}
+    if unknown:
+        print(f"error: --skip {' '.join(sorted(unknown))}: not a setting of these controls (see --plan)",
+              file=sys.stderr)
+        return 2
+    settings = [(c, v) for c, v in settings if setting_name(c, v) not in args.skip]
     total, planned = 0.0, {}
     for control, value in settings:
         cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)

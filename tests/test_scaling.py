@@ -14,7 +14,8 @@ EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
 from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
-                                collapse_scatter, deepened, expected_depth, fit_power_law, height_exponents, setting_config)
+                                collapse_scatter, deepened, expected_depth, fit_power_law, height_exponents,
+                                setting_config)
 
 from types import SimpleNamespace  # noqa: E402
 
@@ -95,6 +96,12 @@ def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_pa
     proc = subprocess.run([sys.executable, script, "--controls", "gravity", "--plan", "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "gravity-0.5" in proc.stdout and not any(tmp_path.iterdir())
+    proc = subprocess.run([sys.executable, script, "--controls", "gravity", "--skip", "gravity-2", "--plan"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "gravity-2" not in proc.stdout and "gravity-0.5" in proc.stdout
+    proc = subprocess.run([sys.executable, script, "--skip", "gravity-3", "--plan"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and "--skip gravity-3: not a setting" in proc.stderr
     assert setting_config(Config(), CONTROLS["gravity"], 2.0, 7.0).bed.gravity == 2 * 9.81
 
 
