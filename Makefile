@@ -1,7 +1,7 @@
 # Two commands do all the set-up on a machine with Python 3.11+:
 #   make demo   installs bed2d in .venv and runs its main job on the embedded default
 #   make test   installs the test extra and runs the test suite (all but the physics trend suite)
-#   make test-trends  the physics trend suite: `bed2d check` on the default, one test per trend
+#   make test-trends  the physics trend suite: `bed2d check --scaling` on the default, one test per trend
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
