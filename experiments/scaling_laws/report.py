@@ -80,6 +80,13 @@ def figures(rows: list[dict], fits: list[dict], runs_by_setting: dict, out: Path
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib import ticker
+
+    def readable(axis, locator):
+        # Plain numbers at chosen ticks: matplotlib's default log labels overlap on ranges under a decade.
+        axis.set_major_locator(locator)
+        axis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+        axis.set_minor_formatter(ticker.NullFormatter())
 
     names = [n for n in CONTROLS if any(r["control"] == n for r in rows)]
     shown = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b")
@@ -100,21 +107,29 @@ def figures(rows: list[dict], fits: list[dict], runs_by_setting: dict, out: Path
                         label=f"exponent {f['exponent']:.2f} [{f['ci95_low']:.2f}, {f['ci95_high']:.2f}]")
                 ax.legend(fontsize=7)
             ax.set_xscale("log"), ax.set_yscale("log")
+            readable(ax.xaxis, ticker.FixedLocator(x)), readable(ax.yaxis, ticker.MaxNLocator(5))
             ax.set_xlabel(CONTROLS[name].symbol), ax.set_ylabel(q)
     fig.tight_layout()
     paths = [out / "scaling.png"]
     fig.savefig(paths[0], dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    settings = distinct(runs_by_setting)
+    controls = list(dict.fromkeys(name for name, _ in settings))
     for ax, (title, exps) in zip(axes, (("3D (Uehara et al.)", UEHARA),
                                         ("2D fitted", two_d_depth_exponents(rows, fits)))):
-        for (name, value), runs in distinct(runs_by_setting).items():
+        for (name, value), runs in settings.items():
             x, y = collapse_points(runs, exps)
-            ax.plot(x, y, "o", ms=3, label=f"{CONTROLS[name].symbol} = {value:g}")
+            # A marker per control, a colour per setting within it: 12 settings outrun one colour cycle.
+            shade = [v for n, v in settings if n == name].index(value)
+            ax.plot(x, y, "osD^v"[controls.index(name) % 5], ms=3, color=f"C{shade}",
+                    label=f"{CONTROLS[name].symbol} = {value:g}")
         terms = " ".join(f"({CONTROLS[k].symbol})^{v:.2f}" for k, v in exps.items() if k != "beta")
         ax.set_xscale("log"), ax.set_yscale("log")
-        ax.set_xlabel(f"{terms} (H/D_b)^{exps['beta']:.2f}"), ax.set_ylabel("d / D_b"), ax.set_title(title)
+        readable(ax.xaxis, ticker.LogLocator(subs=(1, 2, 5))), readable(ax.yaxis, ticker.LogLocator(subs=(1, 2, 5)))
+        ax.set_xlabel(f"scaled drop distance {terms} (H/D_b)^{exps['beta']:.2f}", fontsize=8)
+        ax.set_ylabel("d / D_b"), ax.set_title(title)
     axes[0].legend(fontsize=6)
     fig.tight_layout()
     paths.append(out / "collapse.png")
