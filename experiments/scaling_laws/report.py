@@ -49,7 +49,21 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
         three = f"{f['3d_exponent']:g}" if math.isfinite(f["3d_exponent"]) else ""
         lines.append(f"| {f['control']} | {f['quantity']} | {exp} | {f['settings']} | {f['drops']} | {three} | "
                      f"{f['3d_claim']} |")
-    return "\n".join(lines) + "\n" + collapse_text(rows, fits, runs_by_setting)
+    return "\n".join(lines) + "\n" + closed_law_text(rows) + collapse_text(rows, fits, runs_by_setting)
+
+
+LAW_COLUMNS = ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")
+
+
+def closed_law_text(rows: list[dict]) -> str:
+    """The closed law (F = F0 + k|z|, constant drag, entry speed ratio) of each setting, fitted on all its drops
+    at once: one number a setting, no spread over beds, so no exponents are fitted on it."""
+    lines = ["", "The closed law of each setting (`bed2d analyze`'s paper_entry form, fitted on all its drops "
+             "at once):", "", "| setting | " + " | ".join(LAW_COLUMNS) + " |", "|---|" + "---|" * len(LAW_COLUMNS)]
+    for r in rows:
+        cells = [f"{r.get(f'law {c}', math.nan):.3g}" for c in LAW_COLUMNS]
+        lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def collapse_text(rows: list[dict], fits: list[dict], runs_by_setting: dict) -> str:
