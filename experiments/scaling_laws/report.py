@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.record import atomic_write
-from .study import CONTROLS, UEHARA, collapse_points, collapse_scatter, two_d_depth_exponents
+from .study import CONTROLS, LAW_PARAMETERS, UEHARA, collapse_points, collapse_scatter, two_d_depth_exponents
 
 
 def _pm(row: dict, key: str, digits: int = 3) -> str:
@@ -52,16 +52,14 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
     return "\n".join(lines) + "\n" + closed_law_text(rows) + collapse_text(rows, fits, runs_by_setting)
 
 
-LAW_COLUMNS = ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")
-
-
 def closed_law_text(rows: list[dict]) -> str:
     """The closed law (F = F0 + k|z|, constant drag, entry speed ratio) of each setting, fitted on all its drops
     at once: one number a setting, no spread over beds, so no exponents are fitted on it."""
     lines = ["", "The closed law of each setting (`bed2d analyze`'s paper_entry form, fitted on all its drops "
-             "at once):", "", "| setting | " + " | ".join(LAW_COLUMNS) + " |", "|---|" + "---|" * len(LAW_COLUMNS)]
+             "at once):", "", "| setting | " + " | ".join(LAW_PARAMETERS) + " |",
+             "|---|" + "---|" * len(LAW_PARAMETERS)]
     for r in rows:
-        cells = [f"{r.get(f'law {c}', math.nan):.3g}" for c in LAW_COLUMNS]
+        cells = [f"{r.get(f'law {c}', math.nan):.3g}" for c in LAW_PARAMETERS]
         lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

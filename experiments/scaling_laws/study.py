@@ -91,6 +91,8 @@ CONTROLS = {
         "d1/D_b": (0.0, "the same: an inertial drag does not feel g")}),
 }
 QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)", "C", "kappa", "final_depth/D_b", "stop_time/T_c")
+# The closed law's numbers kept per setting (scaling.csv's "law ..." columns), one fit a setting.
+LAW_PARAMETERS = ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")
 
 
 def expected_depth(cfg: Config, max_speed: float) -> float:
@@ -184,7 +186,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         base_key = "d1/D_b" if key == "C" else "(k/m)/(g/D_b)"
         row[f"{key}_se"] = row[key] * row[se_key] / row[base_key] if row[base_key] else math.nan
     law = res.closure.closures["paper_entry"].law.parameters(d_b) if res.closure else {}
-    row.update({f"law {k}": law.get(k, math.nan) for k in ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")})
+    row.update({f"law {k}": law.get(k, math.nan) for k in LAW_PARAMETERS})
     return row, runs
 
 
