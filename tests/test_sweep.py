@@ -111,8 +111,11 @@ def test_pool_gives_the_serial_trajectories(serial, tmp_path, cache_dir):
     _same(_values(ref.runs), _values(pool.runs))
     rows = read_table(tmp_path / "runs.csv")
     assert len(rows) == 6 and {r["bed.friction"] for r in rows} == {"0.3", "0.5"}
+    # a kill after a run folder's rename and before the table's rewrite: the run folders are the record
+    (tmp_path / "runs.csv").write_text((tmp_path / "runs.csv").read_text().splitlines()[0] + "\n")
     again = run_sweep(tiny_config(), SPEC, tmp_path, workers=2, cache_dir=cache_dir)
     assert again.computed == 0 and again.reused == 6
+    assert read_table(tmp_path / "runs.csv") == rows
 
 
 @pytest.fixture(scope="module")
@@ -219,8 +222,12 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
     assert 3 <= len(done_before) < 8, "the sweep must be killed mid-run for this test to mean anything"
     for key in done_before:
         Run.load(out / RUNS_DIR / key)  # every finished run is complete and readable
-    before = read_table(out / "runs.csv")  # rewritten after every drop: it lists exactly the finished ones
-    assert {r["key"] for r in before} == done_before and all(r["status"] == "ok" for r in before)
+    # runs.csv is rewritten after each run folder is renamed into place: a kill between the two
+    # leaves at most the one drop being stored out of the table (the next start lists it again)
+    before = read_table(out / "runs.csv")
+    listed = {r["key"] for r in before}
+    assert listed <= done_before and len(done_before - listed) <= 1
+    assert all(r["status"] == "ok" for r in before)
 
     assert subprocess.run(cmd, timeout=300).returncode == 0
     keys = [row["key"] for row in read_table(out / "runs.csv")]
