@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bed2d.analysis import DropData, forcelaw
-from bed2d.analysis.closure import FORMS, FittedLaw, closure, compare_laws, fit_law
+from bed2d.analysis.closure import FORMS, FittedLaw, closure, compare_laws, energy_path, fit_law
 from bed2d.analysis.transient import entry_transient
 from bed2d.spec import G
 
@@ -53,11 +53,23 @@ def test_the_paper_form_recovers_k_and_d1_and_closes_exactly():
 
 
 def test_the_entry_form_recovers_the_entry_loss():
+    # noise-free drops of the law itself: the fit gives back its numbers to the integration's accuracy
     law = fit_law(entry_loss_drops(r=0.6, f0=3.0), FORM["paper_entry"])
     p = law.parameters(D_B)
-    assert p["entry_speed_ratio"] == pytest.approx(0.6, abs=0.01)
-    assert p["F0_over_m"] == pytest.approx(3.0, abs=0.3) and p["k_over_m"] == pytest.approx(K_OVER_M, rel=0.03)
-    assert p["d1"] == pytest.approx(D1, rel=0.03)
+    assert p["entry_speed_ratio"] == pytest.approx(0.6, abs=1e-4)
+    assert p["F0_over_m"] == pytest.approx(3.0, rel=1e-3) and p["k_over_m"] == pytest.approx(K_OVER_M, rel=1e-3)
+    assert p["d1"] == pytest.approx(D1, rel=1e-3)
+
+
+def test_the_energy_rows_hold_exactly_on_the_law_from_contact_to_rest():
+    """Every row of the energy-depth equation, the first (s = 0) and the rest point (K = 0) among them,
+    is satisfied by the true parameters of an exact drop."""
+    r, f0 = 0.6, 3.0
+    for d in entry_loss_drops(r=r, f0=f0, seeds=(0,), n_speeds=4)[1:]:
+        path = energy_path(d, FORM["paper_entry"], np.zeros(0))
+        residual = path.X @ np.array([r * r, f0, K_OVER_M, 1 / D1]) - path.y
+        assert np.abs(residual).max() < 1e-4 * np.abs(path.y).max()
+        assert path.y[-1] != 0 and len(path.y) >= 3
 
 
 def test_the_tabulated_law_closes_on_the_law_it_tabulates():

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import lsq_linear
 
 from ..spec import G
@@ -216,16 +217,17 @@ def energy_path(d: DropData, form: LawForm, grid: np.ndarray) -> EnergyPath | No
     if m.sum() < 3 or not math.isfinite(d.stop_time):
         return None
     s = np.maximum.accumulate(np.maximum(-d.z[m], 0.0))  # a rebound does not take depth back
-    ds = PATH_STEP * D
-    sf = np.arange(0.0, s[-1], ds)
-    if len(sf) < 3:
+    n_steps = math.ceil(s[-1] / (PATH_STEP * D) - 1e-9)
+    if n_steps < 2:
         return None
+    sf = np.linspace(0.0, s[-1], n_steps + 1)  # ends at the final depth: the K = 0 row is in
     v2 = np.interp(sf, s, d.v[m] ** 2)
     Fb, cb = form.F_basis(sf, grid), form.c_basis(sf, grid) * v2[:, None]
-    Phi = (np.cumsum(Fb, axis=0) - Fb / 2) * ds   # int_0^s f_j, trapezoid from 0
-    Psi = (np.cumsum(cb, axis=0) - cb / 2) * ds   # int_0^s h_j v^2
+    Phi = cumulative_trapezoid(Fb, sf, axis=0, initial=0.0)   # int_0^s f_j
+    Psi = cumulative_trapezoid(cb, sf, axis=0, initial=0.0)   # int_0^s h_j v^2
     K0 = 0.5 * d.impact_speed ** 2
-    pick = np.arange(0, len(sf), max(1, round(SAMPLE_STEP / PATH_STEP)))
+    every = max(1, round(SAMPLE_STEP / PATH_STEP))
+    pick = np.unique(np.append(np.arange(0, len(sf), every), len(sf) - 1))  # the rest point always
     X = np.hstack([np.full((len(pick), 1), K0 if form.entry else 0.0), -Phi[pick], -Psi[pick]])
     y = 0.5 * v2[pick] - d.gravity * sf[pick] - (0.0 if form.entry else K0)
     # each sample's error relative to the energy left there (plus g D_b), so the slow end of a drop,
