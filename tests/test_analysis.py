@@ -17,11 +17,12 @@ D1 = 0.03          # m
 NOISE = 40.0       # m/s^2 per step: collisional noise on a, like the simulation's raw a
 
 
-def synthetic_drops(k_over_m=K_OVER_M, d1=D1, noise=NOISE, seeds=(0, 1), n_speeds=10, dt=1e-4, g=9.81):
+def synthetic_drops(k_over_m=K_OVER_M, d1=D1, noise=NOISE, seeds=(0, 1), n_speeds=10, dt=1e-4, g=9.81,
+                    max_speed=2.6):
     drops = []
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        for v0 in np.linspace(0.0, 2.6, n_speeds):
+        for v0 in np.linspace(0.0, max_speed, n_speeds):
             law = forcelaw.integrate(v0, k_over_m, d1, dt, g=g)
             moving = law["t"] < law["t_stop"]
             a = law["a"] + np.where(moving, rng.normal(0, noise, len(law["t"])), 0.0)
@@ -43,8 +44,8 @@ def result():
 
 def test_final_depth_solution_matches_integration():
     for v0 in (0.0, 1.0, 3.0):
-        law = forcelaw.integrate(v0, K_OVER_M, D1, 1e-5)
-        assert math.isclose(law["final_depth"], forcelaw.final_depth(v0, K_OVER_M, D1), rel_tol=1e-4)
+        law = forcelaw.integrate(v0, K_OVER_M, D1, 1e-5, g=9.81)
+        assert math.isclose(law["final_depth"], forcelaw.final_depth(v0, K_OVER_M, D1, g=9.81), rel_tol=1e-4)
 
 
 def test_recovers_d1_and_k(result):
@@ -65,6 +66,21 @@ def test_recovers_the_law_under_another_gravity():
     assert res.to_json()["friction"]["(k/m)/(g/D_b)"] == pytest.approx(res.k_over_m * D_B / (2 * 9.81))
     paper = res.closure.closures["paper"]
     assert paper.summary()["final_depth_in_sample"]["median"] < 0.05  # the law integrates under the same g
+    assert res.closure.to_json(D_B)["law"]["g"] == 2 * 9.81
+
+
+def test_every_law_of_the_analysis_reads_the_drops_gravity():
+    """Exact-law drops at g0 and at 2 g0, alike in every dimensionless number (k/m and the impact speeds
+    scaled with g): the predicted final depths and the friction form's d0 come out the same."""
+    out = {}
+    for g in (9.81, 2 * 9.81):
+        drops = synthetic_drops(seeds=(0, 1, 2), noise=0.0, g=g, k_over_m=K_OVER_M * g / 9.81,
+                                max_speed=2.6 * math.sqrt(g / 9.81))
+        out[g] = analyze(drops, AnalysisOptions(n_bootstrap=20)).to_json()
+    for j in out.values():
+        assert j["predicted_depth_rel_error_rms"] < 0.01
+    d0 = [j["friction"]["form_d0/D_b"] for j in out.values()]
+    assert d0[1] == pytest.approx(d0[0], rel=0.03)
 
 
 def test_drops_under_different_gravity_are_not_mixed():

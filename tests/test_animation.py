@@ -1,9 +1,13 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from PIL import Image
 
 from bed2d.output.animation import AnimationOptions, render_gif
 from bed2d.sim.drop import record_frames
+from bed2d.sim.world import projectile_mass
+from bed2d.spec import G
 
 
 @pytest.fixture(scope="module")
@@ -52,3 +56,10 @@ def test_a_frame_shows_the_projectile_where_it_is(animated):
 def test_frame_recording_is_only_at_the_interval(animated):
     run, frames, _, _ = animated
     assert np.allclose(np.diff(frames.time), 0.004)
+
+
+def test_the_force_chains_floor_is_the_weight_under_the_bed_gravity(tiny, tiny_bed):
+    # the GIF's brightness floor: m g with the bed's g, never Earth's (a few steps: the bed need not settle)
+    cfg = tiny.replace(bed={"gravity": 2 * G}, drop={"height": 0.01, "max_time": 0.004})
+    _, frames = record_frames(replace(tiny_bed, spec=cfg.bed), cfg, interval=0.002)
+    assert frames.projectile_weight == pytest.approx(2 * G * projectile_mass(cfg.bed, cfg.projectile))

@@ -91,10 +91,10 @@ def test_the_paper_law_misses_drops_with_an_entry_loss():
 
 def test_law_integration_matches_the_exact_solution_and_is_converged_in_dt():
     law = FittedLaw(form=FORM["paper"], grid=np.zeros(0), F_coef=np.array([K_OVER_M]),
-                    c_coef=np.array([1 / D1]), entry_speed_ratio=1.0)
+                    c_coef=np.array([1 / D1]), entry_speed_ratio=1.0, gravity=G)
     v0 = np.array([0.0, 1.0, 2.5])
     got = law.integrate(v0)["final_depth"]
-    exact = [forcelaw.final_depth(v, K_OVER_M, D1) for v in v0]
+    exact = [forcelaw.final_depth(v, K_OVER_M, D1, G) for v in v0]
     assert got == pytest.approx(exact, rel=1e-3)
     half = law.integrate(v0, dt=5e-5)["final_depth"]
     assert half == pytest.approx(got, rel=1e-4)
@@ -118,7 +118,9 @@ def test_the_written_law_is_integrable_without_bed2d():
     err = np.array([final_depth(d.impact_speed) / d.final_depth - 1 for d in drops])
     assert np.median(np.abs(err)) == pytest.approx(written["closure"]["final_depth_median"], abs=2e-3)
     assert written["closure"]["n_drops"] == len(drops)
-    assert written["units"] == {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1"}
+    assert written["units"] == {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1",
+                                "g": "m/s^2"}
+    assert written["g"] == G
 
 
 def test_entry_transient_reads_the_speed_lost_at_contact():

@@ -31,7 +31,6 @@ import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import lsq_linear
 
-from ..spec import G
 from .drops import AnalysisError, DropData
 
 PATH_STEP = 0.01
@@ -106,7 +105,7 @@ class FittedLaw:
     F_coef: np.ndarray        # m/s^2 (and 1/s^2 for k)
     c_coef: np.ndarray        # 1/m
     entry_speed_ratio: float  # r
-    gravity: float = G        # g of the drops it was fitted to [m/s^2]
+    gravity: float            # g of the drops it was fitted to [m/s^2]
 
     def F_over_m(self, s) -> np.ndarray:
         """F(s)/m [m/s^2]."""
@@ -178,11 +177,13 @@ class FittedLaw:
         if depth is None or not len(depth):
             depth = np.linspace(0.0, 2.0 * diameter, 9)
         return {"form": self.form.name, "description": self.form.description,
+                "equation": "v -> entry_speed_ratio v at contact, then dv/dt = g - F_over_m(s) - c(s) v^2 "
+                            "(s the depth, v > 0 down) until v = 0", "g": self.gravity,
                 "depth": depth.tolist(), "depth/D_b": (depth / diameter).tolist(),
                 "F_over_m": self.F_over_m(depth).tolist(), "c": self.c(depth).tolist(),
                 "entry_speed_ratio": self.entry_speed_ratio,
                 "interpolation": "F_over_m and c linear between depth points, constant beyond the last",
-                "units": {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1"}}
+                "units": {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1", "g": "m/s^2"}}
 
     def as_table(self, grid: np.ndarray) -> "FittedLaw":
         """This law as the tabulated form on ``grid``: linear between its points, constant beyond."""

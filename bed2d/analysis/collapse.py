@@ -31,13 +31,13 @@ def fit_linear_friction(s: np.ndarray, f: np.ndarray) -> float:
     return float(np.sum(s * f) / np.sum(s * s)) if np.sum(s * s) > 0 else float("nan")
 
 
-def fit_friction_form(s: np.ndarray, f: np.ndarray, d1: float, guess: float) -> float:
-    """d0 of F/(m g) = 1 + [3 (z/d0)^2 - 1] exp(-2|z|/d1), with d1 held fixed [m]."""
+def fit_friction_form(s: np.ndarray, f: np.ndarray, d1: float, guess: float, g: float) -> float:
+    """d0 of F/(m g) = 1 + [3 (z/d0)^2 - 1] exp(-2|z|/d1), with d1 and g held fixed [m]."""
     if not (math.isfinite(d1) and d1 > 0):
         return float("nan")
     try:
         lo, hi = 1e-3 * guess, 1e2 * guess
-        (d0,), _ = curve_fit(lambda x, d0: forcelaw.friction_form(x, d0, d1), s, f, p0=[guess], bounds=(lo, hi))
+        (d0,), _ = curve_fit(lambda x, d0: forcelaw.friction_form(x, d0, d1, g), s, f, p0=[guess], bounds=(lo, hi))
         # at a bound, the form cannot describe the data: no value rather than a meaningless one
         return float(d0) if lo * 1.01 < d0 < hi * 0.99 else float("nan")
     except (RuntimeError, ValueError):
@@ -57,16 +57,16 @@ def binned_collapse(s, f, r, edges) -> dict:
             "spread_between_drops": spread, "n_drops": n_drops}
 
 
-def friction_collapse(drops, c: float, diameter: float, opts: AnalysisOptions) -> dict:
+def friction_collapse(drops, c: float, diameter: float, opts: AnalysisOptions, g: float) -> dict:
     """k/m, the d0 form, their residuals and the binned collapse, with the drag c = 1/d1 taken out."""
     s, f, r = collapse_samples(drops, c)
     k_m = fit_linear_friction(s, f)
     d1 = 1 / c if c > 0 else float("nan")
-    d0 = fit_friction_form(s, f, d1, guess=0.5 * diameter)
+    d0 = fit_friction_form(s, f, d1, guess=0.5 * diameter, g=g)
     edges = np.linspace(0, s.max(), opts.collapse_bins + 1)
     binned = binned_collapse(s, f, r, edges)
     rms_lin = float(np.sqrt(np.mean((f - k_m * s) ** 2)))
-    rms_form = float(np.sqrt(np.mean((f - forcelaw.friction_form(s, d0, d1)) ** 2))) if math.isfinite(d0) else float("nan")
+    rms_form = float(np.sqrt(np.mean((f - forcelaw.friction_form(s, d0, d1, g)) ** 2))) if math.isfinite(d0) else float("nan")
     mean, spread = np.array(binned["F_over_m"]), np.array(binned["spread_between_drops"])
     ok = np.isfinite(mean) & np.isfinite(spread) & (np.abs(mean) > 0)
     return {"k_over_m": k_m, "d0": d0, "rms_residual_linear": rms_lin, "rms_residual_form": rms_form,

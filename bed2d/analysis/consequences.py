@@ -100,12 +100,12 @@ class Consequences:
     predicted_depth_rel_error_rms: float
 
 
-def consequences(drops, k_over_m: float, d1: float) -> Consequences:
-    """Stop time, acceleration jump, scaling of the final depth, and the law's predicted depths."""
+def consequences(drops, k_over_m: float, d1: float, g: float) -> Consequences:
+    """Stop time, acceleration jump, scaling of the final depth, and the law's predicted depths (under g [m/s^2])."""
     v0 = np.array([d.impact_speed for d in drops])
     depth = np.array([d.final_depth for d in drops])
     h = np.array([d.height for d in drops])
-    predicted = np.array([forcelaw.final_depth(v, k_over_m, d1) if math.isfinite(d1) else math.nan for v in v0])
+    predicted = np.array([forcelaw.final_depth(v, k_over_m, d1, g) if math.isfinite(d1) else math.nan for v in v0])
     rel = (depth - predicted) / depth
     return Consequences(
         stop_time=stop_time_plateau(v0, [d.stop_time for d in drops]),

@@ -247,12 +247,13 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
                             f"counts per depth {counts.tolist()}, need {opts.min_runs_per_depth}")
     n_depths = len(depths)
     joint = joint_fit(points, n_depths)
-    collapse = friction_collapse(drops, joint["c"], diameter, opts)
+    g = drops[0].gravity
+    collapse = friction_collapse(drops, joint["c"], diameter, opts, g)
     return ForceLawResult(
         options=opts, diameter=diameter, depths=depths, points=points, joint=joint,
         per_depth=per_depth_fits(points, n_depths), bootstrap=bootstrap(drops, points, n_depths, opts),
         realizations=between_realizations(drops, points, n_depths, opts), collapse=collapse,
-        laws=consequences(drops, collapse["k_over_m"], 1 / joint["c"] if joint["c"] > 0 else math.inf),
+        laws=consequences(drops, collapse["k_over_m"], 1 / joint["c"] if joint["c"] > 0 else math.inf, g),
         drops=drops, bed=bed or {},
         closure=compare_laws(drops, n_resamples=min(opts.n_bootstrap, 200), seed=opts.seed) if close else None)
 

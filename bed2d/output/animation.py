@@ -92,7 +92,7 @@ def render_gif(frames: Frames, path: str | Path, stop_time: float, final_depth: 
     ax.add_collection(disks)
     # brightness relative to each frame's strongest contacts, as a photoelastic image is exposed;
     # a floor (the projectile's weight) keeps a quiet bed from lighting up
-    weight = 0.0 if frames.projectile_mass is None else frames.projectile_mass * 9.81
+    weight = frames.projectile_weight or 0.0
     chains = LineCollection([], colors="white", zorder=3)
     if opts.force_chains:
         ax.add_collection(chains)

@@ -183,7 +183,7 @@ def figure3(res: ForceLawResult, out: Path) -> Path:
     b.plot(-zz * 1e2, res.k_over_m * zz, "k--", label=f"k|z|/m, k/m = {res.k_over_m:.0f} s$^{{-2}}$")
     d0 = res.collapse["d0"]
     if math.isfinite(d0) and math.isfinite(d1):
-        b.plot(-zz * 1e2, forcelaw.friction_form(zz, d0, d1), "k:",
+        b.plot(-zz * 1e2, forcelaw.friction_form(zz, d0, d1, res.gravity), "k:",
                label=f"g{{1+[3(z/d$_0$)$^2$-1]e$^{{-2|z|/d_1}}$}}, d$_0$ = {d0 * 1e2:.2f} cm")
     b.set_xlabel("z [cm]"), b.set_ylabel("F(z)/m = a + g - v$^2$/d$_1$ [m/s$^2$]")
     b.set_title("(b) friction collapse", loc="left")

@@ -25,7 +25,7 @@ class Frames:
     surface: float                      # height of z = 0
     impact_x: float
     impact_speed: float
-    projectile_mass: float | None = None
+    projectile_weight: float | None = None   # m g [N], under the bed's gravity
     t_contact: float = 0.0              # release-to-contact time, so that t = time - t_contact
     time: list[float] = field(default_factory=list)
     grains: list[np.ndarray] = field(default_factory=list)       # (n, 2) float32 positions

@@ -42,7 +42,7 @@ class FrameRecorder:
         p = state.projectile
         self.frames = Frames(radius=self.bed.radius.copy(), projectile_radius=next(iter(p.shapes)).radius,
                              width=self.bed.spec.width, surface=state.surface, impact_x=p.position.x,
-                             impact_speed=self.impact_speed, projectile_mass=p.mass)
+                             impact_speed=self.impact_speed, projectile_weight=p.mass * self.bed.spec.gravity)
 
     def __call__(self, state) -> None:
         data = self._reader.read()
