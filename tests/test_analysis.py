@@ -85,7 +85,7 @@ def test_every_law_of_the_analysis_reads_the_drops_gravity():
 
 def test_drops_under_different_gravity_are_not_mixed():
     from bed2d.analysis import AnalysisError
-    with pytest.raises(AnalysisError, match="different gravity"):
+    with pytest.raises(AnalysisError, match="bed.gravity takes 4.9, 9.81"):
         analyze(synthetic_drops(seeds=(0,), n_speeds=4) + synthetic_drops(seeds=(1,), n_speeds=4, g=4.9))
 
 

@@ -3,6 +3,7 @@
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -63,14 +64,50 @@ def test_a_stride_records_every_nth_step_of_the_same_drop(tiny_sweep):
 
 def test_analyze_reads_recorded_runs_with_its_options(tiny_sweep, tmp_path, capsys):
     _, out = tiny_sweep
-    code = main(["analyze", str(out / "runs"), "--out", str(tmp_path), "--acceleration", "contact",
+    one_stride = tmp_path / "stride-1"
+    for p in (out / "runs").glob("*/run.json"):
+        if Run.load(p.parent).config.drop.record_stride == 1:
+            shutil.copytree(p.parent, one_stride / p.parent.name)
+    code = main(["analyze", str(one_stride), "--out", str(tmp_path), "--acceleration", "contact",
                  "--depths", "0.25", "0.5", "--bootstrap", "20"])
     assert code == 0, capsys.readouterr().err
     assert capsys.readouterr().out.startswith("d1 = ")
     j = json.loads((tmp_path / "forcelaw.json").read_text())
     assert j["options"]["acceleration"] == "contact" and j["options"]["depths_in_diameters"] == [0.25, 0.5]
-    assert [p["depth/D_b"] for p in j["fixed_depths"]] == [-0.25, -0.5] and j["n_drops"] == 32
+    assert [p["depth/D_b"] for p in j["fixed_depths"]] == [-0.25, -0.5] and j["n_drops"] == 16
     assert "acceleration: contact" in (tmp_path / "summary.md").read_text()
+
+
+def test_analyze_refuses_two_experiments_in_one_folder(tiny_sweep, tmp_path, capsys):
+    """The sweep's two strides record the same 16 drops twice: they are not 32 drops of one experiment."""
+    _, out = tiny_sweep
+    assert main(["analyze", str(out), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "drop.record_stride takes 1, 2" in err and len(err.strip().splitlines()) == 1
+
+
+def test_analyze_refuses_drops_of_two_projectile_diameters(tiny_runs, tmp_path, capsys):
+    for h, run in tiny_runs.items():
+        run.save(tmp_path / f"small-{h}")
+        big = run.config.replace(projectile={"diameter": 1.25 * run.config.projectile.diameter})
+        Run(config=big, trajectory=run.trajectory).save(tmp_path / f"big-{h}")
+    assert main(["analyze", str(tmp_path), "--out", str(tmp_path / "a")]) == 2
+    assert "projectile.diameter takes 0.012, 0.015" in capsys.readouterr().err
+
+
+def test_analyze_reads_a_sweep_folder_through_its_listing(tiny_sweep, tmp_path):
+    """A run folder the store no longer lists (an earlier configuration) is not read."""
+    from bed2d.record import load_runs, run_folders
+    _, out = tiny_sweep
+    store = tmp_path / "store"
+    shutil.copytree(out, store)
+    listed = run_folders(store)
+    stale = store / "runs" / "0123456789abcdef"
+    shutil.copytree(listed[0], stale)
+    assert run_folders(store) == listed and stale not in run_folders(store)
+    assert len(load_runs(store)) == 32
+    (store / "runs.csv").unlink()  # not a store any more: every folder counts
+    assert stale in run_folders(store)
 
 
 def test_analyze_on_runs_none_of_which_came_to_rest_exits_2(tiny_runs, tmp_path, capsys):

@@ -78,11 +78,38 @@ class DropData:
     seed: int
     label: str = ""
     gravity: float = G     # g [m/s^2]
+    experiment: tuple = ()  # ((section.field, value), ...) of the configuration but PER_DROP_FIELDS
 
     @property
     def moving(self) -> np.ndarray:
         """Samples between first contact and stoppage while the projectile goes down."""
         return (self.t >= 0) & (self.t <= self.stop_time) & (self.v < 0)
+
+
+PER_DROP_FIELDS = ("bed.seed", "drop.height", "projectile.x_offset")
+"""What may differ between the drops of one analysis: the bed realization, the height, the impact point."""
+
+
+def experiment_of(config) -> tuple:
+    """A configuration's fields but PER_DROP_FIELDS, as ((section.field, value), ...): equal for the drops of one experiment."""
+    return tuple((f"{section}.{name}", value) for section, values in config.to_dict().items()
+                 for name, value in values.items() if f"{section}.{name}" not in PER_DROP_FIELDS)
+
+
+def one_experiment(drops: list[DropData]) -> None:
+    """Raise AnalysisError, naming the first field that differs, unless every drop comes from one
+    configuration (PER_DROP_FIELDS apart) under one g and with one projectile diameter."""
+    rows = [dict(d.experiment, **{"bed.gravity": d.gravity, "projectile.diameter": d.diameter}) for d in drops]
+    for name in dict.fromkeys(k for r in rows for k in r):
+        values = list(dict.fromkeys(r.get(name) for r in rows))
+        if len(values) > 1:
+            try:
+                values.sort()
+            except TypeError:  # e.g. 'auto' and a number: keep the drops' order
+                pass
+            shown = ", ".join(map(repr, values[:4])) + (", ..." if len(values) > 4 else "")
+            raise AnalysisError(f"the drops come from different configurations: {name} takes {shown}; "
+                                "analyse each apart (a sweep's groups.csv fits each combination of its axes)")
 
 
 def drop_data(run, acceleration: str = "kinematic") -> DropData:
@@ -96,4 +123,5 @@ def drop_data(run, acceleration: str = "kinematic") -> DropData:
     return DropData(t=traj.t, z=traj.z, v=traj.v, a=a, a_smooth=a_smooth, diameter=traj.diameter,
                     height=traj.height, impact_speed=s.impact_speed, final_depth=s.final_depth,
                     stop_time=s.stop_time, accel_jump=s.accel_jump, seed=run.config.bed.seed, gravity=traj.gravity,
-                    label=f"h={traj.height:g} seed={run.config.bed.seed} x={run.config.projectile.x_offset:g}")
+                    label=f"h={traj.height:g} seed={run.config.bed.seed} x={run.config.projectile.x_offset:g}",
+                    experiment=experiment_of(run.config))

@@ -15,7 +15,7 @@ import numpy as np
 from ..spec import G
 from .collapse import friction_collapse
 from .consequences import Consequences, consequences
-from .drops import AnalysisError, AnalysisOptions, DropData, drop_data
+from .drops import AnalysisError, AnalysisOptions, DropData, drop_data, one_experiment
 from .fixed_depths import (DepthPoints, DepthScatter, depth_drift, depth_drift_interval, depth_points,
                            depth_scatter, joint_fit, per_depth_fits, widest_error)
 from .closure import LawComparison, compare_laws
@@ -225,7 +225,8 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
     """The force-law decomposition of ``runs`` (:class:`bed2d.record.Run` objects, or DropData).
 
     close: also fit the laws of :mod:`.closure` and integrate them back onto the drops (seconds).
-    Raises :class:`AnalysisError` when the drops cannot carry it.
+    Raises :class:`AnalysisError` when the drops cannot carry it, or come from different configurations
+    (anything but the seed, the height and the impact point differs).
     """
     opts = options or AnalysisOptions()
     drops = [r if isinstance(r, DropData) else drop_data(r, opts.acceleration) for r in runs]
@@ -233,9 +234,7 @@ def analyze(runs, options: AnalysisOptions | None = None, bed: dict | None = Non
     drops.sort(key=lambda d: (d.seed, d.height, d.label))  # the bootstrap must not depend on input order
     if len(drops) < 3:
         raise AnalysisError(f"analysis needs at least 3 drops that came to rest, got {len(drops)}")
-    if len({d.gravity for d in drops}) > 1:
-        raise AnalysisError(f"the drops fell under different gravity ({sorted({d.gravity for d in drops})} m/s^2): "
-                            "analyse each apart")
+    one_experiment(drops)
     diameter = drops[0].diameter
     depths = -np.asarray(opts.depths_in_diameters) * diameter
     points = depth_points(drops, depths, opts.band_in_diameters * diameter)

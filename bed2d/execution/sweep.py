@@ -36,12 +36,12 @@ import numpy as np
 
 from .executors import BackendError, InlineExecutor, default_workers, open_backend
 from ..progress import Progress
-from ..record import RUN_FILE, Run, atomic_write, versions
+from ..record import RUN_FILE, STORE_RUNS, STORE_TABLE, Run, atomic_write, versions
 from ..spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
 
-RUNS_DIR = "runs"
+RUNS_DIR = STORE_RUNS
 FAILED_DIR = "failed"
-RUNS_TABLE = "runs.csv"
+RUNS_TABLE = STORE_TABLE
 RESULT_FIELDS = ("status", "impact_speed", "final_depth", "stop_time", "accel_jump", "peak_decel", "wall_time")
 OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset": "x_offsets"}
 

@@ -15,6 +15,7 @@ True
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import platform
@@ -119,9 +120,44 @@ class Run:
                    iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0), versions=meta.get("versions", {}))
 
 
+STORE_TABLE = "runs.csv"
+"""A sweep store's listing of its drops (bed2d.execution.sweep): its ``key`` column names run folders."""
+STORE_RUNS = "runs"
+"""The folder of a sweep store that holds one run folder per key."""
+
+
+def store_listing(store: Path) -> set[str] | None:
+    """The run keys a sweep store lists in its runs.csv, or None where ``store`` is not a sweep store."""
+    table = store / STORE_TABLE
+    if not (table.is_file() and (store / STORE_RUNS).is_dir()):
+        return None
+    with open(table, newline="") as fh:
+        rows = csv.DictReader(fh)
+        if "key" not in (rows.fieldnames or []):
+            return None
+        return {row["key"] for row in rows}
+
+
+def run_folders(folder: str | Path) -> list[Path]:
+    """The run folders below ``folder`` (any folder holding a run.json), in path order.
+
+    Inside a sweep store only the runs its runs.csv lists count: a store keeps the folders of
+    configurations it no longer runs (an earlier spec, a setting run again deeper), and those are
+    another experiment.
+    """
+    folder = Path(folder)
+    paths = sorted(p.parent for p in folder.rglob(RUN_FILE))
+    stores = {t.parent: store_listing(t.parent) for t in [*folder.rglob(STORE_TABLE), folder / STORE_TABLE]}
+    for store, keys in stores.items():
+        if keys is not None:
+            inside = store / STORE_RUNS
+            paths = [p for p in paths if p.parent != inside or p.name in keys]
+    return paths
+
+
 def load_runs(folder: str | Path) -> list[Run]:
-    """Every run below ``folder`` (any folder holding a run.json), in path order."""
-    paths = sorted(Path(folder).rglob(RUN_FILE))
+    """Every run below ``folder`` (:func:`run_folders`: a sweep store's listed runs only), in path order."""
+    paths = run_folders(folder)
     if not paths:
         raise FileNotFoundError(f"{folder}: no {RUN_FILE} found below it")
-    return [Run.load(p.parent) for p in paths]
+    return [Run.load(p) for p in paths]
