@@ -288,3 +288,37 @@ def test_a_corrupt_bed_cache_entry_warns_on_the_sweep_path(tmp_path):
     with pytest.warns(UserWarning, match="bed cache entry .* is unreadable .*; rebuilding it"):
         res = run_drops([cfg.replace(drop={"height": 0.05})], tmp_path / "out", workers=1, cache_dir=tmp_path)
     assert res.computed == 1 and not res.failed
+
+
+def test_an_edit_to_the_simulator_source_changes_the_store_and_cache_keys(tmp_path, cache_dir, monkeypatch):
+    """An editable checkout keeps its version number through every edit: the keys hash the source too."""
+    import shutil
+
+    import bed2d.sim.cache as cache
+    import bed2d.sim.source as source
+    copy = tmp_path / "pkg"
+    shutil.copytree(source.PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert source.source_digest(source.DROP_MODULES, copy) == source.drop_source()
+    drop_py = copy / "sim" / "drop.py"
+    drop_py.write_text(drop_py.read_text().replace("MAX_OVERLAP_FRACTION = 0.25", "MAX_OVERLAP_FRACTION = 0.3"))
+    edited = source.source_digest(source.DROP_MODULES, copy)
+    assert edited != source.drop_source()
+    assert source.source_digest(source.BED_MODULES, copy) == source.bed_source()  # the bed does not depend on it
+
+    cfg = tiny_config()
+    configs = SPEC.configs(cfg)[:1]
+    out = tmp_path / "store"
+    first = run_drops(configs, out, workers=1, cache_dir=cache_dir)
+    assert first.computed == 1 and first.runs[0].versions["simulator_source"] == source.drop_source()
+    assert run_drops(configs, out, workers=1, cache_dir=cache_dir).reused == 1
+    monkeypatch.setattr(source, "drop_source", lambda: edited)
+    again = run_drops(configs, out, workers=1, cache_dir=cache_dir)
+    assert (again.computed, again.reused) == (1, 0)
+
+    key = cache.cache_key(cfg.bed, cfg.solver)
+    monkeypatch.setattr(cache, "bed_source", lambda: "edited")
+    assert cache.cache_key(cfg.bed, cfg.solver) != key
+    monkeypatch.undo()
+    real = cache.metadata.version
+    monkeypatch.setattr(cache.metadata, "version", lambda name: "0.0" if name == "numpy" else real(name))
+    assert cache.cache_key(cfg.bed, cfg.solver) != key  # beds come from numpy's generators

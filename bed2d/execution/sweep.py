@@ -47,17 +47,19 @@ OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset"
 
 
 def physics_versions() -> dict[str, str]:
-    """The versions that change what a drop computes: bed2d's and pymunk's."""
+    """What changes what a drop computes: bed2d's, pymunk's and numpy's versions and the digest of the
+    simulator's source (:func:`bed2d.sim.source.drop_source`: an edit to the drop loop is a new version)."""
+    from ..sim.source import drop_source
     v = versions()
-    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"]}
+    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"], "numpy": v["numpy"], "source": drop_source()}
 
 
 def run_key(cfg: Config) -> str:
-    """Stable hash of a drop's full configuration (with 'auto' settings resolved) and of the bed2d and
-    pymunk versions that compute it.
+    """Stable hash of a drop's full configuration (with 'auto' settings resolved) and of
+    :func:`physics_versions`.
 
-    A store written by another version is therefore not reused: its drops get other keys and are
-    computed again (and the old ones left where they are).
+    A store written by another version, or by an edited simulator, is therefore not reused: its drops
+    get other keys and are computed again (and the old ones left where they are, unlisted).
     """
     ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": physics_versions()}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]

@@ -1,4 +1,5 @@
-"""On-disk cache of settled beds, keyed by the full bed and solver spec and the pymunk version.
+"""On-disk cache of settled beds, keyed by the full bed and solver spec, the pymunk and numpy versions
+and a digest of the simulator's own source (:mod:`bed2d.sim.source`).
 
 An entry is one ``.npz`` file written atomically. An entry that cannot be read,
 whose stored key does not match, or whose arrays are malformed, is rebuilt with
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .bed import Bed, build_bed, settling_fields, with_stats
+from .source import bed_source
 from ..progress import Progress
 from ..record import atomic_write
 from ..spec import BedSpec, SolverSpec
@@ -38,9 +40,10 @@ def default_cache_dir() -> Path:
 
 
 def cache_key(spec: BedSpec, solver: SolverSpec) -> str:
-    """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.sim.bed.settling_fields`)."""
+    """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.sim.bed.settling_fields`):
+    the specs, pymunk's version, numpy's (its generators draw the grains) and the simulator's source."""
     ident = {"bed": asdict(spec), "solver": settling_fields(solver), "pymunk": metadata.version("pymunk"),
-             "format": CACHE_FORMAT}
+             "numpy": metadata.version("numpy"), "source": bed_source(), "format": CACHE_FORMAT}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 
@@ -61,7 +64,7 @@ def load_bed(path: Path, spec: BedSpec, solver: SolverSpec) -> Bed:
     except Exception as exc:  # any unreadable file is treated the same way: rebuilt
         raise CacheEntryInvalid(f"unreadable ({type(exc).__name__}: {exc})") from None
     if meta.get("key") != cache_key(spec, solver):
-        raise CacheEntryInvalid("stale (built from another spec, solver or pymunk version)")
+        raise CacheEntryInvalid("stale (built from another spec, solver, pymunk or numpy version, or simulator source)")
     n = len(arrays["radius"])
     shapes = {"radius": (n,), "position": (n, 2), "angle": (n,), "velocity": (n, 2), "angular_velocity": (n,)}
     for name, shape in shapes.items():

@@ -23,7 +23,8 @@ import pymunk.batch
 
 from .bed import Bed, settling_fields
 from ..progress import Progress
-from ..record import Run
+from ..record import Run, versions
+from .source import drop_source
 from ..spec import Config
 from ..record.trajectory import Trajectory
 from .writers import FrameRecorder
@@ -174,7 +175,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       status=status, gravity=spec.gravity)
     wall = time.perf_counter() - wall_start
     return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
-               iterations=space.iterations, frozen_grains=most_frozen)
+               iterations=space.iterations, frozen_grains=most_frozen,
+               versions={**versions(), "simulator_source": drop_source()})
 
 
 class FailureCheck:
