@@ -312,3 +312,15 @@ def test_depth_drift_interval_covers_the_true_ratio_95_percent_of_the_time():
         lo, hi = depth_drift_interval(c, std)["ci"]
         misses += not lo <= 1 <= hi
     assert 0.035 < misses / n < 0.065, misses / n
+
+
+def test_groups_csv_carries_the_error_over_realizations(result, tmp_path):
+    import csv
+
+    from bed2d.output.report import write_groups
+    path = write_groups(tmp_path / "groups.csv", ["bed.friction"], [((0.5,), 40, 40, result)])
+    row = next(csv.DictReader(path.open()))
+    assert int(row["n_realizations"]) == result.n_realizations == 4
+    assert float(row["k_over_m_se_realizations"]) == pytest.approx(result.k_over_m_se_realizations)
+    assert float(row["d1_se_realizations_m"]) == pytest.approx(result.c_se_realizations / result.c ** 2)
+    assert float(row["d1_se_realizations_m"]) > 0 and float(row["d1_m"]) == pytest.approx(result.drag_length)

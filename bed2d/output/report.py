@@ -208,26 +208,36 @@ def transient_lines(res: ForceLawResult) -> list[str]:
     return lines + [""]
 
 
+def _blank(x):
+    """A number for a CSV cell, empty where it is not finite."""
+    return x if math.isfinite(x) else ""
+
+
 def _pct(x) -> str:
     return f"{x:.1%}" if x is not None and math.isfinite(x) else "n/a"
 
 
 def write_groups(path: str | Path, axes: list[str], groups: list[tuple]) -> Path:
-    """groups.csv: d1 and k/m (68 % intervals) of each combination of a sweep's axes.
+    """groups.csv: d1 and k/m of each combination of a sweep's axes, with the 68 % bootstrap interval over
+    drops and the standard error over bed realizations (each fitted alone; empty below
+    MIN_REALIZATIONS): compare settings by the latter (docs/statistics.md).
 
     groups: (axis values, number of drops, number at rest, ForceLawResult or the AnalysisError that prevented it).
     """
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow([*axes, "n_drops", "n_ok", "d1_m", "d1_lo_m", "d1_hi_m", "d1/D_b", "k_over_m_per_s2",
-                "k_over_m_lo", "k_over_m_hi", "(k/m)/(g/D_b)", "note"])
+    columns = ["d1_m", "d1_lo_m", "d1_hi_m", "d1_se_realizations_m", "d1/D_b", "k_over_m_per_s2",
+               "k_over_m_lo", "k_over_m_hi", "k_over_m_se_realizations", "(k/m)/(g/D_b)", "n_realizations"]
+    w.writerow([*axes, "n_drops", "n_ok", *columns, "note"])
     for key, n, n_ok, res in groups:
         if isinstance(res, AnalysisError):  # too few drops at rest for a fit: say so in the row
-            w.writerow([*key, n, n_ok, *[""] * 8, str(res)])
+            w.writerow([*key, n, n_ok, *[""] * len(columns), str(res)])
             continue
-        D, g = res.diameter, res.gravity
-        w.writerow([*key, n, n_ok, res.drag_length, *res.d1_ci68, res.drag_length / D, res.k_over_m,
-                    *res.k_over_m_ci68, res.k_over_m * D / g, ""])
+        D, g, c = res.diameter, res.gravity, res.c
+        d1_se = res.c_se_realizations / c ** 2 if c > 0 else math.nan  # d1 = 1/c
+        w.writerow([*key, n, n_ok, res.drag_length, *res.d1_ci68, _blank(d1_se), res.drag_length / D, res.k_over_m,
+                    *res.k_over_m_ci68, _blank(res.k_over_m_se_realizations), res.k_over_m * D / g,
+                    res.n_realizations, ""])
     path = Path(path)
     with atomic_write(path) as fh:
         fh.write(buf.getvalue())
