@@ -213,7 +213,9 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
     law = j["law"]
     assert law["depth"][0] == 0 and len(law["depth"]) == len(law["F_over_m"]) == len(law["c"])
     assert 0 < law["entry_speed_ratio"] <= 1 and set(j["laws"]) == {"tabulated", "paper", "paper_entry"}
-    assert f"{law['closure']['final_depth_median']:.1%}" in paths["summary.md"].read_text()
+    out_of_sample = law["closure"]["final_depth_out_of_sample"]
+    assert f"leaving one bed out, the law '{law['fitted_form']}' gives back the final depths to " \
+           f"{out_of_sample['median']:.1%} median" in paths["summary.md"].read_text()
     assert len(j["entry_transient"]["per_speed"]) == 6
     for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
         assert (tmp_path / csv_name).exists()

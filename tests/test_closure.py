@@ -116,8 +116,10 @@ def test_the_written_law_is_integrable_without_bed2d():
         sol = solve_ivp(rhs, (0, 5.0), [0.0, float(r) * v0 + 1e-9], events=stop, max_step=1e-4, rtol=1e-9)
         return sol.y[0, -1]
     err = np.array([final_depth(d.impact_speed) / d.final_depth - 1 for d in drops])
-    assert np.median(np.abs(err)) == pytest.approx(written["closure"]["final_depth_median"], abs=2e-3)
-    assert written["closure"]["n_drops"] == len(drops)
+    closure_ = written["closure"]
+    assert np.median(np.abs(err)) == pytest.approx(closure_["final_depth_in_sample"]["median"], abs=2e-3)
+    assert closure_["n_drops"] == len(drops) and closure_["n_realizations"] == 3
+    assert closure_["final_depth_out_of_sample"]["median"] >= 0  # the headline, leaving one bed out
     assert written["units"] == {"depth": "m", "F_over_m": "m/s^2", "c": "1/m", "entry_speed_ratio": "1",
                                 "g": "m/s^2"}
     assert written["g"] == G

@@ -279,6 +279,7 @@ class Closure:
     z_rms: np.ndarray                  # rms of z_law(t) - z(t) over each drop's motion [m], in sample
     diameter: float                    # D_b [m]
     caps: dict                         # t_max, s_max: where a law that never stops is cut
+    seeds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # each drop's bed realization
     profile_ci68: dict = field(default_factory=dict)  # F_over_m, c, r: 16th and 84th percentiles over realizations
 
     def summary(self) -> dict:
@@ -323,7 +324,7 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     res = Closure(law=law, impact_speed=v0, final_depth=measured,
                   depth_error=pred["final_depth"] / measured - 1, depth_error_out=out,
                   stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(law, drops, caps),
-                  diameter=drops[0].diameter, caps=caps)
+                  diameter=drops[0].diameter, caps=caps, seeds=seeds)
     if len(unique) >= 3 and n_resamples:
         res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed)
     return res
@@ -388,12 +389,20 @@ class LawComparison:
             laws[name] = {**c.law.to_json(diameter, grid), "parameters": c.law.parameters(diameter),
                           "closure": c.summary(), "profile_ci68": c.profile_ci68}
         table, errors = self.written
-        inside = stats_of(errors)
         return {"law": {**table.to_json(diameter), "fitted_form": self.best.law.form.name,
-                        "closure": {"final_depth_median": inside["median"], "final_depth_max": inside["max"],
-                                    "final_depth_out_of_sample": self.best.summary()["final_depth_out_of_sample"],
-                                    "n_drops": len(errors)}},
+                        "closure": {**self.headline(),
+                                    "definition": "|predicted / measured - 1| of the final depth: out of sample, "
+                                    "the form fitted without each bed realization predicts that bed (the "
+                                    "headline); in sample, these tables integrated onto the drops they were "
+                                    "fitted to", "n_drops": len(errors),
+                                    "n_realizations": int(len(np.unique(self.best.seeds)))}},
                 "laws": laws}
+
+    def headline(self) -> dict:
+        """The best law's final-depth errors: out of sample (leave one bed out; NaN below 2 beds) and in
+        sample as forcelaw.json's tables give them, median and worst."""
+        return {"final_depth_out_of_sample": self.best.summary()["final_depth_out_of_sample"],
+                "final_depth_in_sample": stats_of(self.written[1])}
 
 
 def compare_laws(drops: list[DropData], n_resamples: int = 100, seed: int = 0) -> LawComparison:

@@ -13,7 +13,6 @@ import math
 from pathlib import Path
 
 from ..analysis import PAPER_3D, AnalysisError, ForceLawResult
-from ..analysis.closure import stats_of
 from ..analysis.transient import DEFINITION as TRANSIENT_DEFINITION
 from ..analysis.trends import scatter_text
 from ..record import Run, atomic_write, nan_to_none
@@ -150,15 +149,22 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
 
 
 def closure_headline(res: ForceLawResult) -> str:
-    """One line: how well the best closed law gives back the final depths (the headline of reports)."""
-    best = res.closure.best.summary()
-    inside, out = stats_of(res.closure.written[1]), best["final_depth_out_of_sample"]  # as forcelaw.json's law
-    paper = res.closure.closures["paper"].summary()["final_depth_in_sample"]
-    text = (f"closure: the law '{res.closure.best.law.form.name}' gives back the final depths to "
-            f"{inside['median']:.1%} median, {inside['max']:.1%} worst")
+    """One line: how well the best closed law gives back the final depths, out of sample first (the
+    headline of reports; in sample a tabulated law fits the drops it is judged on)."""
+    head = res.closure.headline()
+    out, inside = head["final_depth_out_of_sample"], head["final_depth_in_sample"]
+    paper = res.closure.closures["paper"].summary()
+    name = res.closure.best.law.form.name
     if math.isfinite(out["median"]):
-        text += f" (leaving one bed out: {out['median']:.1%}, {out['max']:.1%})"
-    return text + f"; the paper's k|z| and one d1: {paper['median']:.1%}, {paper['max']:.1%}"
+        text = (f"closure: leaving one bed out, the law '{name}' gives back the final depths to "
+                f"{out['median']:.1%} median, {out['max']:.1%} worst (in sample {inside['median']:.1%}, "
+                f"{inside['max']:.1%})")
+        po = paper["final_depth_out_of_sample"]
+        return text + f"; the paper's k|z| and one d1: {po['median']:.1%}, {po['max']:.1%}"
+    pi = paper["final_depth_in_sample"]
+    return (f"closure: in sample only (one bed realization; out of sample needs 2 or more), the law '{name}' "
+            f"gives back the final depths to {inside['median']:.1%} median, {inside['max']:.1%} worst; "
+            f"the paper's k|z| and one d1: {pi['median']:.1%}, {pi['max']:.1%}")
 
 
 def closure_lines(res: ForceLawResult) -> list[str]:
