@@ -1,6 +1,7 @@
 """The closed laws (energy-depth fits integrated back onto the drops) and the entry transient."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -141,3 +142,29 @@ def test_entry_transient_reads_the_speed_lost_at_contact():
     rest = entry_transient(DropData(t=t, z=0 * t, v=0 * t, a=0 * t, a_smooth=0 * t, diameter=D_B, height=0.0,
                                     impact_speed=0.0, final_depth=0.0, stop_time=0.0, accel_jump=0.0, seed=0))
     assert math.isnan(rest.speed_ratio)
+
+
+def test_a_law_that_cannot_stop_is_cut_at_its_caps():
+    sinks = FittedLaw(form=FORM["paper"], grid=np.zeros(0), F_coef=np.array([0.0]), c_coef=np.array([0.0]),
+                      entry_speed_ratio=1.0, gravity=G)   # nothing but gravity: it never stops
+    by_depth = sinks.integrate([1.0], s_max=0.05)
+    assert math.isnan(by_depth["stop_time"][0]) and 0.05 < by_depth["final_depth"][0] < 0.05 + 1.1e-4
+    by_time = sinks.integrate([1.0], t_max=0.1)
+    assert math.isnan(by_time["stop_time"][0])
+    assert by_time["final_depth"][0] == pytest.approx(1.0 * 0.1 + G * 0.1 ** 2 / 2, rel=2e-3)
+
+
+def test_drops_a_law_cannot_stop_count_against_its_z_score():
+    """The z(t) rms is a median over every drop: one the law cannot stop is a failure, not left out."""
+    drops = entry_loss_drops(r=0.6, f0=3.0)
+    c = closure(drops, FORM["paper_entry"], n_resamples=0)
+    assert c.summary()["not_stopped"] == 0 and c.summary()["z_rms/D_b_median"] < 0.01
+    weak = FittedLaw(form=FORM["paper"], grid=np.zeros(0), F_coef=np.array([1.0]), c_coef=np.array([0.0]),
+                     entry_speed_ratio=1.0, gravity=G)   # F = 1 m/s^2 per metre of depth: no drop stops in the caps
+    from bed2d.analysis.closure import _z_rms
+    caps = {"t_max": 0.5, "s_max": 0.1}
+    z = _z_rms(weak, drops, caps)
+    assert np.isinf(z).all()  # from rest too: gravity beats F within the caps
+    bad = replace(c, z_rms=z)
+    assert bad.summary()["not_stopped"] == int(np.isinf(z).sum())
+    assert bad.summary()["z_rms/D_b_median"] == math.inf

@@ -276,7 +276,8 @@ class Closure:
     depth_error: np.ndarray            # predicted / measured - 1, in sample
     depth_error_out: np.ndarray        # the same, each realization predicted by a law fitted without it
     stop_time_error: np.ndarray        # in sample
-    z_rms: np.ndarray                  # rms of z_law(t) - z(t) over each drop's motion [m], in sample
+    z_rms: np.ndarray                  # rms of z_law(t) - z(t) over each drop's motion [m], in sample; inf
+                                       # where the law does not stop the drop within caps (a failure)
     diameter: float                    # D_b [m]
     caps: dict                         # t_max, s_max: where a law that never stops is cut
     seeds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # each drop's bed realization
@@ -287,8 +288,9 @@ class Closure:
         return {"final_depth_in_sample": stats_of(self.depth_error),
                 "final_depth_out_of_sample": stats_of(self.depth_error_out),
                 "stop_time_in_sample": stats_of(self.stop_time_error),
-                "z_rms/D_b_median": float(np.nanmedian(self.z_rms)) / self.diameter
-                if len(self.z_rms) else math.nan}
+                # a drop the law does not stop counts as infinitely far off, never as left out
+                "z_rms/D_b_median": float(np.median(self.z_rms)) / self.diameter if len(self.z_rms) else math.nan,
+                "not_stopped": int(np.sum(np.isinf(self.z_rms)))}
 
 
 def stats_of(e: np.ndarray) -> dict:
@@ -331,14 +333,18 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
 
 
 def _z_rms(law: FittedLaw, drops: list[DropData], caps: dict) -> np.ndarray:
-    """rms of the law's z(t) minus the drop's every millisecond, from contact to the drop's rest [m]."""
+    """rms of the law's z(t) minus the drop's every millisecond, from contact to the drop's rest [m];
+    inf for a drop the law does not stop within ``caps``."""
     end = np.array([d.stop_time if math.isfinite(d.stop_time) else d.t[-1] for d in drops])
     t = np.arange(0.0, end.max() + 1e-3, 1e-3)
-    z_law = law.integrate([d.impact_speed for d in drops], t_out=t, **caps)["z"]
+    pred = law.integrate([d.impact_speed for d in drops], t_out=t, **caps)
     out = []
     for i, d in enumerate(drops):
+        if not math.isfinite(pred["stop_time"][i]):
+            out.append(math.inf)
+            continue
         w = t <= end[i]
-        out.append(float(np.sqrt(np.mean((z_law[i, w] - np.interp(t[w], d.t, d.z)) ** 2))))
+        out.append(float(np.sqrt(np.mean((pred["z"][i, w] - np.interp(t[w], d.t, d.z)) ** 2))))
     return np.array(out)
 
 
