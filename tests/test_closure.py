@@ -168,3 +168,16 @@ def test_drops_a_law_cannot_stop_count_against_its_z_score():
     bad = replace(c, z_rms=z)
     assert bad.summary()["not_stopped"] == int(np.isinf(z).sum())
     assert bad.summary()["z_rms/D_b_median"] == math.inf
+
+
+def test_the_transient_table_errs_over_realizations_not_drops():
+    """A second impact point on each bed is not another realization: the error must not shrink."""
+    from bed2d.analysis.transient import transient_table
+    drops = [d for d in entry_loss_drops(r=0.6, f0=3.0, seeds=(0, 1, 2), n_speeds=3) if d.impact_speed > 0]
+    # the beds differ: each seed's drops lose a little more speed at entry
+    drops = [replace(d, v=np.where(d.t > 0, d.v * (1 + 0.02 * d.seed), d.v)) for d in drops]
+    one = transient_table(drops)
+    two = transient_table(drops + [replace(d, label="x=0.003") for d in drops])
+    for a, b in zip(one, two):
+        assert b["n_drops"] == 2 * a["n_drops"] and b["n_realizations"] == a["n_realizations"] == 3
+        assert b["speed_ratio_se"] == pytest.approx(a["speed_ratio_se"]) and a["speed_ratio_se"] > 0

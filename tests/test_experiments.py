@@ -74,3 +74,29 @@ def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
     assert m <= n - steps + 2  # it ends at the first rest half as long: at the latest, half-way into the last
     assert np.all(np.abs(short.v[-steps:]) < run.trajectory.rest_speed)
     assert np.array_equal(short.z, run.trajectory.z[:m])  # a prefix of the same drop
+
+
+def _study(name):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / "studies" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_entry_transient_pairs_each_impact_point_and_errs_over_beds():
+    from types import SimpleNamespace
+    study = _study("entry_transient")
+
+    def e(ratio):
+        return SimpleNamespace(speed_ratio=ratio, duration=1e-3, depth=1e-3, peak=100.0)
+    # two impact points on each of two beds; the arm keeps 10 % more speed at x = 0, 30 % more at x = 0.01
+    ref = {(s, x, 1.0): e(0.5) for s in (1, 2) for x in (0.0, 0.01)}
+    arm = {(s, x, 1.0): e(0.5 * (1.1 if x == 0 else 1.3) + 0.001 * s) for s in (1, 2) for x in (0.0, 0.01)}
+    (row,) = study.paired_changes(ref, arm)
+    assert row["n_pairs"] == 4 and row["n_realizations"] == 2  # the second point is not overwritten
+    assert row["speed_ratio_change"] == pytest.approx(0.203, abs=1e-3)
+    assert study.verdict(0.01, 0.01) == "within 5 %"
+    assert study.verdict(0.2, 0.02) == "moves"
+    assert study.verdict(0.01, 0.2) == "not resolved"  # a large error never reads as converged
+    assert study.verdict(0.01, float("nan")) == "not resolved"

@@ -79,6 +79,7 @@ class DropData:
     label: str = ""
     gravity: float = G     # g [m/s^2]
     experiment: tuple = ()  # ((section.field, value), ...) of the configuration but PER_DROP_FIELDS
+    x_offset: float = 0.0   # impact point from the centre line [m]
 
     @property
     def moving(self) -> np.ndarray:
@@ -124,4 +125,4 @@ def drop_data(run, acceleration: str = "kinematic") -> DropData:
                     height=traj.height, impact_speed=s.impact_speed, final_depth=s.final_depth,
                     stop_time=s.stop_time, accel_jump=s.accel_jump, seed=run.config.bed.seed, gravity=traj.gravity,
                     label=f"h={traj.height:g} seed={run.config.bed.seed} x={run.config.projectile.x_offset:g}",
-                    experiment=experiment_of(run.config))
+                    experiment=experiment_of(run.config), x_offset=run.config.projectile.x_offset)

@@ -52,6 +52,23 @@ def bootstrap(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) 
     return out
 
 
+def standard_error(x) -> float:
+    """Standard error of the mean of the finite values of ``x`` (NaN below two of them)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
+
+
+def mean_over_realizations(values, seeds) -> tuple[float, float, int]:
+    """Mean and standard error over bed realizations of per-drop ``values``: the drops of one seed are
+    averaged first, so that several drops on one bed (impact points) count as one realization.
+    Non-finite values are left out; returns (mean, its standard error, realizations)."""
+    values, seeds = np.asarray(values, dtype=float), np.asarray(seeds)
+    ok = np.isfinite(values)
+    per_bed = [values[ok & (seeds == s)].mean() for s in np.unique(seeds[ok])]
+    return (float(np.mean(per_bed)) if per_bed else math.nan), standard_error(per_bed), len(per_bed)
+
+
 MIN_REALIZATIONS = 3
 """Bed realizations (seeds) needed for the spread between their separate fits."""
 
@@ -80,7 +97,7 @@ def between_realizations(drops, points: DepthPoints, n_depths: int, opts: Analys
     for key in ("c", "k_over_m"):
         x = np.array(out[key], dtype=float)
         ok = n >= MIN_REALIZATIONS and np.isfinite(x).all()
-        out[f"{key}_se"] = float(x.std(ddof=1) / math.sqrt(n)) if ok else float("nan")
+        out[f"{key}_se"] = standard_error(x) if ok else float("nan")
     out["per_depth_c_std"] = [float("nan")] * n_depths
     if n >= MIN_REALIZATIONS:
         out["per_depth_c_std"] = _per_depth_std_over_realizations(seeds, points, n_depths, opts)

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..record.trajectory import smooth
 from .drops import DropData
+from .resampling import mean_over_realizations
 
 PEAK_DEPTH = 0.5
 """The peak is looked for above this depth [D_b]: below it the drag of the law takes over (section 2)."""
@@ -73,17 +74,15 @@ def entry_transient(d: DropData) -> EntryTransient:
 
 
 def transient_table(drops: list[DropData]) -> list[dict]:
-    """Per impact speed: the mean of each property over the drops at it, with its standard error over
-    them (one drop per bed realization and speed, so over realizations); SI units."""
+    """Per impact speed: the mean of each property over bed realizations, with its standard error over
+    them (drops on one bed, at several impact points, are averaged first: they share its grains); SI units."""
     rows = []
     speeds = np.array([d.impact_speed for d in drops])
     for v0 in np.unique(np.round(speeds, 9)):
-        mine = [entry_transient(d) for d, s in zip(drops, speeds) if abs(s - v0) < 1e-9]
-        row = {"impact_speed": float(v0), "n_drops": len(mine)}
+        mine = [(entry_transient(d), d.seed) for d, s in zip(drops, speeds) if abs(s - v0) < 1e-9]
+        seeds = [seed for _, seed in mine]
+        row = {"impact_speed": float(v0), "n_drops": len(mine), "n_realizations": len(set(seeds))}
         for key in ("peak", "peak_smoothed", "duration", "depth", "speed_ratio"):
-            x = np.array([getattr(e, key) for e in mine], dtype=float)
-            x = x[np.isfinite(x)]
-            row[key] = float(x.mean()) if len(x) else math.nan
-            row[f"{key}_se"] = float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
+            row[key], row[f"{key}_se"], _ = mean_over_realizations([getattr(e, key) for e, _ in mine], seeds)
         rows.append(row)
     return rows

@@ -199,15 +199,17 @@ def closure_lines(res: ForceLawResult) -> list[str]:
 
 def transient_lines(res: ForceLawResult) -> list[str]:
     V, D, g = res.V_c, res.diameter, res.gravity
-    lines = ["## The entry transient", "", "Per impact speed, mean ± error over the drops at it "
+    lines = ["## The entry transient", "", "Per impact speed, mean ± standard error over bed realizations "
              f"(bed2d.analysis.transient: {TRANSIENT_DEFINITION}). The speed ratio is what converges; the "
              "peak doubles when dt halves, and the duration and depth follow it (docs/validation.md, "
              "section 2).", "",
-             "| v0/V_c | drops | speed ratio | duration [ms] | depth / D_b | peak a+g [g] |", "|---|---|---|---|---|---|"]
+             "| v0/V_c | drops (beds) | speed ratio | duration [ms] | depth / D_b | peak a+g [g] |",
+             "|---|---|---|---|---|---|"]
     for row in res.entry_transient:
         if not math.isfinite(row["speed_ratio"]):
             continue
-        lines.append(f"| {row['impact_speed'] / V:.2f} | {row['n_drops']} | {row['speed_ratio']:.3f} ± "
+        lines.append(f"| {row['impact_speed'] / V:.2f} | {row['n_drops']} ({row['n_realizations']}) | "
+                     f"{row['speed_ratio']:.3f} ± "
                      f"{_num(row['speed_ratio_se'], '{:.3f}')} | {row['duration'] * 1e3:.2f} ± "
                      f"{_num(row['duration_se'] * 1e3, '{:.2f}')} | {row['depth'] / D:.3f} ± "
                      f"{_num(row['depth_se'] / D, '{:.3f}')} | {row['peak'] / g:.0f} ± {_num(row['peak_se'] / g, '{:.0f}')} |")
