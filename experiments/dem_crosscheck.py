@@ -12,13 +12,16 @@ stiff enough for a --overlap of the mean grain diameter at --overlap-speed, time
 to a --restitution; a tangential spring (2/7 of it) capped by each pair's configured friction. Writes
 in --out: the runs (bed2d/, lammps.../, readable by `bed2d analyze`), dem_crosscheck.csv (engine, seed,
 impact_speed [m/s], final_depth [m], stop_time [s], peak_decel [m/s^2], wall_time [s]), dem_beds.csv,
-dem_crosscheck.md and dem_crosscheck.png. Finished runs are kept: a second call adds what is missing.
-Same seeds, settings and --ranks: same numbers.
+dem_crosscheck.md and dem_crosscheck.png (a status column; runs that never came to rest are counted and
+left out of the comparison). Runs go to folders named by a hash of their whole setup (configuration,
+soft model, preparation, ranks): a second call adds what is missing, another setting into the same --out
+is computed in folders of its own, and the tables show the runs of this call's configuration (with
+every soft-model variant run on it). Same seeds, settings and --ranks: same numbers; the DEM's digits
+depend on --ranks (1 by default).
 """
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -61,7 +64,9 @@ def main(argv=None) -> int:
     ap.add_argument("--preparation", choices=PREPARATIONS, default="bed2d",
                     help="the DEM settles bed2d's bed (default), or pours the same grains itself")
     ap.add_argument("--jobs", type=int, default=1, help="runs at once")
-    ap.add_argument("--ranks", type=int, default=os.cpu_count() or 1, help="MPI ranks of each LAMMPS run")
+    ap.add_argument("--ranks", type=int, default=1,
+                    help="MPI ranks of each LAMMPS run (the DEM's digits depend on it: 1 by default, so that "
+                         "the plain command gives the same numbers on any machine)")
     ap.add_argument("--engines", nargs="+", choices=("bed2d", ENGINE), default=["bed2d", ENGINE])
     args = ap.parse_args(argv)
     if args.quick:
@@ -80,10 +85,11 @@ def main(argv=None) -> int:
     print(f"DEM: kn = {model.kn:.4g} N/m, kt = {model.kt:.4g} N/m, restitution {model.restitution:g}, dt = "
           f"{model.dt:.4g} s ({model.record_every} steps a record); {len(args.seeds)} beds x {len(args.speeds)} speeds",
           flush=True)
-    dem = engine_folder(args.preparation, stiffness=args.stiffness, kt=args.kt, restitution=args.restitution)
+    dem = engine_folder(args.preparation, args.ranks, stiffness=args.stiffness, kt=args.kt,
+                        restitution=args.restitution)
     failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks,
                               args.preparation)
-    write_tables(args.out)
+    write_tables(args.out, base)
     for line in failures:
         print(f"error: {line}", file=sys.stderr)
     return 1 if failures else 0

@@ -92,28 +92,38 @@ def test_bad_arguments_are_one_line_errors():
     assert proc.stderr.strip() == "error: --overlap = 0.0: must be in (0, 0.2)"
 
 
+def _crosscheck(out, env, *args):
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--speeds", "3",
+                           "--out", str(out), *args], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout, list(csv.DictReader((out / "dem_crosscheck.csv").open()))
+
+
 @pytest.mark.slow
 def test_a_short_crosscheck_runs_end_to_end_and_repeats_itself(tmp_path, cache_dir):
-    """One seed, one speed, both engines: the tables hold both, and a second run of the same gives the same."""
+    """One seed, one speed, both engines: the tables hold both, the engines agree loosely on the quick bed,
+    a second run of the same gives the same, and another --set into the same folder is computed anew."""
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     tables = []
     for name in ("a", "b"):
-        proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--speeds", "3",
-                               "--ranks", "1", "--out", str(tmp_path / name)], capture_output=True, text=True,
-                              env=env, timeout=300)
-        assert proc.returncode == 0, proc.stderr[-2000:]
-        rows = list(csv.DictReader((tmp_path / name / "dem_crosscheck.csv").open()))
-        assert [r["engine"] for r in rows] == ["bed2d", "lammps"]
-        assert list(rows[0]) == ["engine", "seed", "impact_speed", "final_depth", "stop_time", "peak_decel",
-                                 "wall_time"]
+        stdout, rows = _crosscheck(tmp_path / name, env)
+        assert [r["engine"] for r in rows] == ["bed2d", "lammps"] and {r["status"] for r in rows} == {"ok"}
+        assert list(rows[0]) == ["engine", "seed", "impact_speed", "status", "final_depth", "stop_time",
+                                 "peak_decel", "wall_time"]
         for r in rows:
             assert float(r["impact_speed"]) == pytest.approx(3 * math.sqrt(G * 0.012), rel=1e-6)
-            assert 0 < float(r["final_depth"]) < 0.03 and float(r["stop_time"]) > 0 and float(r["peak_decel"]) > 0
+            assert float(r["stop_time"]) > 0 and float(r["peak_decel"]) > 0
+        depth = {r["engine"]: float(r["final_depth"]) for r in rows}
+        assert depth["lammps"] == pytest.approx(depth["bed2d"], rel=0.25)  # the same bed, the same drop
         beds = list(csv.DictReader((tmp_path / name / "dem_beds.csv").open()))
         assert abs(float(beds[0]["area_fraction"]) - float(beds[1]["area_fraction"])) < 0.01
         tables.append([{k: v for k, v in r.items() if k != "wall_time"} for r in rows])
-        assert (tmp_path / name / "dem_crosscheck.png").exists() and "| 3.00 | lammps |" in proc.stdout
+        assert (tmp_path / name / "dem_crosscheck.png").exists() and "| 3.00 | lammps |" in stdout
     assert tables[0] == tables[1]
+    assert "0 drops to run" in _crosscheck(tmp_path / "a", env)[0]  # nothing new: everything reused
+    stdout, rows = _crosscheck(tmp_path / "a", env, "--set", "bed.friction=0.3", "--set", "bed.wall_friction=0.3")
+    assert "2 drops to run" in stdout  # another configuration: computed, not read from the first's folders
+    assert len(rows) == 2 and [r["final_depth"] for r in rows] != [r["final_depth"] for r in tables[0]]
 
 
 def test_the_dem_pour_starts_from_bed2d_pour_of_the_same_grains(cache_dir):
@@ -123,3 +133,49 @@ def test_the_dem_pour_starts_from_bed2d_pour_of_the_same_grains(cache_dir):
     settled, _ = bed2d.get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir)
     assert np.array_equal(poured.radius, settled.radius)  # the same grains, in the same order
     assert poured.position[:, 1].max() > settled.position[:, 1].max() and fall_time > 0
+
+
+def test_run_folders_are_keyed_by_the_whole_setup():
+    """--quick, --set, the soft model, the preparation and the ranks each get folders of their own."""
+    base = quick_config()
+    model = SoftModel.for_config(base, 0.01, 2.0, 1.0, 0.1)
+
+    def folders(cfg=base, m=model, preparation="bed2d", ranks=1):
+        return soft_sphere.bed2d_folder(cfg), soft_sphere.dem_folder(cfg, m, "lammps", preparation, ranks)
+    reference = folders()
+    assert folders() == reference  # the same command finds its runs again
+    for other in (folders(Config()), folders(base.replace(bed={"friction": 0.3})),
+                  folders(m=SoftModel.for_config(base, 0.02, 2.0, 1.0, 0.1)), folders(preparation="pour"),
+                  folders(ranks=2)):
+        assert other[1] != reference[1]
+    assert folders(base.replace(bed={"friction": 0.3}))[0] != reference[0]
+    assert folders(ranks=2)[0] == reference[0]  # bed2d's runs do not depend on the DEM's ranks
+    assert {soft_sphere.folder_label(f) for f in reference} == {"bed2d", "lammps"}
+    assert soft_sphere.folder_label("lammps") is None  # a folder of no setup key is never read
+
+
+def test_the_tables_read_this_configuration_only_and_leave_out_runs_not_at_rest(tiny_runs, tmp_path):
+    from dataclasses import replace
+
+    from dem.tables import TABLE_COLUMNS, write_tables
+
+    from bed2d.record import Run
+    base = tiny_runs[0.05].config
+    other = base.replace(bed={"friction": 0.3})
+    for seed in (1, 2):
+        for h, run in tiny_runs.items():
+            cfg = run.config.replace(bed={"seed": seed})
+            Run(config=cfg, trajectory=run.trajectory, bed_stats=run.bed_stats).save(
+                tmp_path / soft_sphere.bed2d_folder(base) / f"{seed}-{h}")
+            stuck = replace(run.trajectory, status="time_limit") if (seed, h) == (2, 0.3) else run.trajectory
+            Run(config=cfg, trajectory=stuck, bed_stats=run.bed_stats).save(tmp_path / f"lammps-{'a' * 12}" / f"{seed}-{h}")
+            Run(config=cfg.replace(bed={"friction": 0.3}), trajectory=run.trajectory, bed_stats=run.bed_stats).save(
+                tmp_path / soft_sphere.bed2d_folder(other) / f"{seed}-{h}")
+    write_tables(tmp_path, base)
+    rows = list(csv.DictReader((tmp_path / "dem_crosscheck.csv").open()))
+    assert tuple(rows[0]) == TABLE_COLUMNS and len(rows) == 12  # the friction-0.3 runs are another experiment
+    assert sum(r["status"] == "time_limit" for r in rows) == 1
+    text = (tmp_path / "dem_crosscheck.md").read_text()
+    assert "1 run(s) never came to rest" in text and "lammps seed 2" in text
+    rows_at = {ln.split(" | ")[0]: ln.split(" | ")[2] for ln in text.splitlines() if " | lammps | " in ln[:20]}
+    assert rows_at["| 0.00"] == "2" and rows_at[max(rows_at)] == "1"  # at the top speed one lammps bed is left

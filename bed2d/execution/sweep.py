@@ -65,10 +65,15 @@ def run_key(cfg: Config) -> str:
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def height_for_speed(speed: float, gravity: float) -> float:
+    """The free-fall height [m] that gives an impact speed ``speed`` [m/s]: v^2 / (2 g)."""
+    return float(speed ** 2 / (2 * gravity))
+
+
 def heights_for_speeds(diameter: float, max_speed_over_vc: float, n: int, gravity: float = G) -> list[float]:
     """n free-fall heights [m] with impact speeds evenly spaced from 0 to max_speed_over_vc * sqrt(g D_b)."""
     vmax = max_speed_over_vc * math.sqrt(gravity * diameter)
-    return [float(v**2 / (2 * gravity)) for v in np.linspace(0.0, vmax, n)]
+    return [height_for_speed(v, gravity) for v in np.linspace(0.0, vmax, n)]
 
 
 def drop_configs(base: Config, heights, seeds, x_offsets=(None,)) -> list[Config]:

@@ -21,6 +21,7 @@ at drop.max_time.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -29,7 +30,8 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +40,7 @@ from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 
 import bed2d
+from bed2d.execution.sweep import height_for_speed, physics_versions
 from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, pour_diameters, pour_positions, with_stats
 from bed2d.sim.drop import impact_setup
@@ -399,7 +402,38 @@ def speed_label(speed: float) -> str:
 
 def height_for(speed: float, cfg: Config) -> float:
     """Free-fall height [m] that gives an impact speed of ``speed`` sqrt(g D_b)."""
-    return speed ** 2 * cfg.projectile.diameter / 2
+    return height_for_speed(speed * math.sqrt(cfg.bed.gravity * cfg.projectile.diameter), cfg.bed.gravity)
+
+
+def setup_key(base: Config, **model) -> str:
+    """Hash of everything a folder's runs depend on: the whole base configuration (--config, --set,
+    --quick), bed2d's physics versions and simulator source, and for the DEM its soft model, preparation,
+    ranks and LAMMPS version. Folders are named by it, so a changed setting is computed anew and never
+    reads another's runs."""
+    ident = {"config": base.to_dict(), "versions": physics_versions(), **model}
+    return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def bed2d_folder(base: Config) -> str:
+    """Where bed2d's runs of ``base`` go: ``bed2d-<setup key>``."""
+    return f"bed2d-{setup_key(base)}"
+
+
+def dem_folder(base: Config, model: SoftModel, label: str, preparation: str, ranks: int) -> str:
+    """Where the DEM's runs and beds go: ``<label>-<setup key>`` (label: :func:`engine_folder`)."""
+    try:
+        lammps_version = metadata.version("lammps")
+    except metadata.PackageNotFoundError:
+        lammps_version = "not installed"
+    return f"{label}-{setup_key(base, model=asdict(model), preparation=preparation, ranks=ranks, lammps=lammps_version)}"
+
+
+def folder_label(name: str) -> str | None:
+    """The engine label of a run folder named by :func:`bed2d_folder` or :func:`dem_folder` (None otherwise)."""
+    label, dash, key = name.rpartition("-")
+    if not dash or len(key) != 12 or not (label == "bed2d" or label.startswith(ENGINE)):
+        return None
+    return label
 
 
 def task(kind: str, cfg: Config, model: SoftModel | None, bed_folder: Path | None, out: Path, ranks: int) -> str:
@@ -416,11 +450,12 @@ DEFAULT_MODEL = {"stiffness": 1.0, "kt": KT_OVER_KN, "restitution": 0.1}
 """The soft model's defaults: kn times the overlap rule's, kt / kn, the normal restitution."""
 
 
-def engine_folder(preparation: str = "bed2d", **model) -> str:
-    """Where the DEM's runs go: ``lammps``, or e.g. ``lammps_stiffness_4`` (``lammps_pour``) for a model
-    (a preparation) off the defaults."""
+def engine_folder(preparation: str = "bed2d", ranks: int = 1, **model) -> str:
+    """The DEM's label in the tables: ``lammps``, or e.g. ``lammps_stiffness_4`` (``lammps_pour``,
+    ``lammps_ranks_2``) for a model (a preparation, a rank count) off the defaults."""
     changed = [f"{k}_{v:g}" for k, v in model.items() if not math.isclose(v, DEFAULT_MODEL[k])]
-    return "_".join([ENGINE, *changed, *([preparation] if preparation != "bed2d" else [])])
+    return "_".join([ENGINE, *changed, *([preparation] if preparation != "bed2d" else []),
+                     *([f"ranks_{ranks}"] if ranks != 1 else [])])
 
 
 def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int, preparation: str) -> str:
@@ -433,16 +468,19 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
                    jobs: int, ranks: int, preparation: str = "bed2d") -> list[str]:
     """Every drop of seeds x speeds in each engine that ``out`` does not hold yet; returns the failures.
 
-    The DEM beds are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
+    Runs go to folders named by their setup (:func:`bed2d_folder`, :func:`dem_folder`): another
+    configuration or soft model into the same ``out`` is computed in folders of its own. The DEM beds
+    are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
     """
+    folders = {"bed2d": bed2d_folder(base), ENGINE: dem_folder(base, model, dem, preparation, ranks)}
     todo = []
     for seed in seeds:
         for speed in speeds:
             cfg = base.replace(bed={"seed": seed}, drop={"height": height_for(speed, base)})
             for engine in engines:
-                folder = out / ("bed2d" if engine == "bed2d" else dem) / f"seed-{seed}" / speed_label(speed)
+                folder = out / folders[engine] / f"seed-{seed}" / speed_label(speed)
                 if not (folder / "run.json").exists():
-                    todo.append((engine, cfg, model, out / dem / f"seed-{seed}" / "bed", folder, ranks))
+                    todo.append((engine, cfg, model, out / folders[ENGINE] / f"seed-{seed}" / "bed", folder, ranks))
     failures = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for seed in sorted({job[1].bed.seed for job in todo}):

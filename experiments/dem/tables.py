@@ -8,35 +8,43 @@ from pathlib import Path
 
 import numpy as np
 
+from bed2d.analysis.drops import experiment_of
+from bed2d.analysis.resampling import standard_error
 from bed2d.record import Run, atomic_write, load_runs
+from bed2d.spec import Config
 
-from .soft_sphere import ENGINE
+from .soft_sphere import ENGINE, folder_label
 
-TABLE_COLUMNS = ("engine", "seed", "impact_speed", "final_depth", "stop_time", "peak_decel", "wall_time")
+TABLE_COLUMNS = ("engine", "seed", "impact_speed", "status", "final_depth", "stop_time", "peak_decel", "wall_time")
 BED_COLUMNS = ("engine", "seed", "n_grains", "area_fraction", "coordination", "settle_time")
 
 
-def engine_runs(out: Path) -> dict[str, list[Run]]:
-    """The runs below ``out``, by engine folder (bed2d, lammps, lammps_stiffness_X)."""
+def engine_runs(out: Path, base: Config) -> dict[str, list[Run]]:
+    """The runs of ``base``'s configuration below ``out``, by engine label (bed2d, lammps,
+    lammps_stiffness_X): folders of another configuration (another --set, --quick) are left out."""
     found = {}
     for folder in sorted(p for p in out.iterdir() if p.is_dir()):
-        if folder.name == "bed2d" or folder.name.startswith(ENGINE):
-            try:
-                found[folder.name] = load_runs(folder)
-            except FileNotFoundError:
-                continue
+        label = folder_label(folder.name)
+        if label is None:
+            continue
+        try:
+            runs = load_runs(folder)
+        except FileNotFoundError:
+            continue
+        if runs and experiment_of(runs[0].config) == experiment_of(base):
+            found.setdefault(label, []).extend(runs)
     return found
 
 
 def table_rows(found: dict[str, list[Run]]) -> tuple[list[dict], list[dict]]:
-    """Rows of dem_crosscheck.csv (one a drop) and of dem_beds.csv (one a bed)."""
+    """Rows of dem_crosscheck.csv (one a drop, with its status) and of dem_beds.csv (one a bed)."""
     rows, beds = [], {}
     for engine, runs in found.items():
         for run in runs:
             s = run.summary
             rows.append({"engine": engine, "seed": run.config.bed.seed, "impact_speed": s.impact_speed,
-                         "final_depth": s.final_depth, "stop_time": s.stop_time, "peak_decel": s.peak_decel,
-                         "wall_time": run.wall_time})
+                         "status": run.status, "final_depth": s.final_depth, "stop_time": s.stop_time,
+                         "peak_decel": s.peak_decel, "wall_time": run.wall_time})
             stats = run.bed_stats
             beds[(engine, run.config.bed.seed)] = {
                 "engine": engine, "seed": run.config.bed.seed, "n_grains": stats["n_grains"],
@@ -61,9 +69,7 @@ def same_speed(a: float, b: float) -> bool:
 def mean_se(x) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return float("nan"), float("nan")
-    return float(x.mean()), float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else float("nan")
+    return (float(x.mean()) if len(x) else float("nan")), standard_error(x)
 
 
 def pm(m: float, se: float, digits: int = 3) -> str:
@@ -134,7 +140,7 @@ def law_terms(found: dict[str, list[Run]]) -> str:
     from bed2d.analysis.closure import compare_laws
     lines = ["", "## The fitted laws, term by term", "",
              "| engine | d1/D_b (joint fit) | (k/m)/(g/D_b) | law | F0/(m g) | (k/m)/(g/D_b) | D_b/d1 | r | "
-             "depth error median, max |", "|---|---|---|---|---|---|---|---|---|"]
+             "depth error median, max: leaving one bed out (in sample) |", "|---|---|---|---|---|---|---|---|---|"]
     for engine, runs in found.items():
         try:
             res = analyze(runs)
@@ -145,10 +151,12 @@ def law_terms(found: dict[str, list[Run]]) -> str:
         d = res.diameter
         for name in ("paper", "paper_entry"):
             c = laws.closures[name]
-            p, st = c.law.parameters(d), c.summary()["final_depth_in_sample"]
+            p, sm = c.law.parameters(d), c.summary()
+            st, so = sm["final_depth_in_sample"], sm["final_depth_out_of_sample"]
             lines.append(f"| {engine} | {res.drag_length / d:.2f} | {res.k_over_m * d / res.gravity:.2f} | {name} | "
                          f"{p.get('F0/(m g)', 0.0):.2f} | {p['(k/m)/(g/D_b)']:.2f} | {p['D_b/d1']:.3f} | "
-                         f"{p['entry_speed_ratio']:.2f} | {100 * st['median']:.1f} %, {100 * st['max']:.1f} % |")
+                         f"{p['entry_speed_ratio']:.2f} | {100 * so['median']:.1f} %, {100 * so['max']:.1f} % "
+                         f"({100 * st['median']:.1f} %, {100 * st['max']:.1f} %) |")
     return "\n".join(lines) + "\n"
 
 
@@ -192,18 +200,34 @@ def figure(found: dict[str, list[Run]], path: Path) -> None:
     plt.close(fig)
 
 
-def write_tables(out: Path) -> None:
-    """dem_crosscheck.csv, dem_beds.csv, dem_crosscheck.md and dem_crosscheck.png from every run below ``out``."""
-    found = engine_runs(out)
+def at_rest(found: dict[str, list[Run]]) -> tuple[dict[str, list[Run]], list[str]]:
+    """The runs that came to rest, by engine, and a line for each that did not (left out of every comparison)."""
+    kept = {e: [r for r in runs if r.ok] for e, runs in found.items()}
+    left = [f"{e} seed {r.config.bed.seed} v0 = {r.summary.impact_speed:.3g} m/s: {r.status}"
+            for e, runs in found.items() for r in runs if not r.ok]
+    return {e: runs for e, runs in kept.items() if runs}, left
+
+
+def write_tables(out: Path, base: Config) -> None:
+    """dem_crosscheck.csv and dem_beds.csv (every run of ``base``'s configuration below ``out``),
+    dem_crosscheck.md and dem_crosscheck.png (the runs that came to rest)."""
+    found = engine_runs(out, base)
     if not found:
         return
     rows, beds = table_rows(found)
     write_csv(out / "dem_crosscheck.csv", TABLE_COLUMNS, rows)
     write_csv(out / "dem_beds.csv", BED_COLUMNS, beds)
-    first = next(iter(found.values()))[0].config
-    text = summary_table(rows, beds, first.projectile.diameter, first.bed.gravity) + law_terms(found)
+    found, left_out = at_rest(found)
+    rows = [r for r in rows if r["status"] == "ok"]
+    first = next(iter(found.values()))[0].config if found else base
+    text = summary_table(rows, beds, first.projectile.diameter, first.bed.gravity)
+    text += (f"\n{len(left_out)} run(s) never came to rest and are left out of every mean, ratio and law "
+             "above (their rows in dem_crosscheck.csv say so):\n\n" + "".join(f"* {x}\n" for x in left_out)
+             if left_out else "\nEvery run came to rest.\n")
+    text += law_terms(found)
     with atomic_write(out / "dem_crosscheck.md") as fh:
         fh.write(text)
-    figure(found, out / "dem_crosscheck.png")
+    if found:
+        figure(found, out / "dem_crosscheck.png")
     print(text)
     print(f"wrote {out / 'dem_crosscheck.csv'}, dem_beds.csv, dem_crosscheck.md and dem_crosscheck.png")
