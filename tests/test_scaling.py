@@ -63,14 +63,32 @@ def test_the_height_exponent_and_the_collapse_recover_an_exact_scaling():
     assert collapse_scatter(right) < 1e-9 < 0.1 < collapse_scatter(wrong)
 
 
+def measured_depths() -> dict[tuple[str, float], float]:
+    """(control, value) -> the mean d/D_b at 7 sqrt(g D_b) that the study measured (docs/scaling.md's table)."""
+    symbols = {c.symbol: name for name, c in CONTROLS.items()}
+    out = {}
+    for line in (Path(__file__).parents[1] / "docs" / "scaling.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 13 and " = " in cells[0] and cells[0].split(" = ")[0] in symbols:
+            symbol, value = cells[0].split(" = ")
+            out[(symbols[symbol], float(value))] = float(cells[8].split(" ± ")[0])
+    return out
+
+
 def test_every_setting_gets_a_box_wide_and_deep_enough():
+    """Against what the study measured, not against the guess itself: every setting's pile leaves the
+    clearance below the mean measured depth (the deepest bed then needs at most one deepening)."""
     base = Config()
+    measured = measured_depths()
+    assert len(measured) == sum(len(c.values) for c in CONTROLS.values())
     for control in CONTROLS.values():
         for value in control.values:
             cfg = setting_config(base, control, value, 7.0)
             d_b = cfg.projectile.diameter
             assert cfg.bed.width >= MIN_WIDTH_IN_DB * d_b - 1e-12
-            assert cfg.bed.fill_depth >= (expected_depth(cfg, 7.0) + FLOOR_CLEARANCE_IN_DB) * d_b - 1e-12
+            clearance = cfg.bed.fill_depth / d_b - measured[(control.name, value)]
+            assert clearance >= FLOOR_CLEARANCE_IN_DB, (control.name, value, clearance)
+            assert expected_depth(cfg, 7.0) == pytest.approx(measured[(control.name, value)], rel=0.1)
             assert cfg.drop_iterations >= 60
     heavy = setting_config(base, CONTROLS["density"], 12.0, 7.0)
     assert heavy.projectile.density == 12 * heavy.bed.grain_density and heavy.bed.fill_depth > base.bed.fill_depth
@@ -81,11 +99,45 @@ def test_every_setting_gets_a_box_wide_and_deep_enough():
 def test_a_setting_whose_drops_come_near_the_floor_is_deepened_past_the_clearance():
     cfg = setting_config(Config(), CONTROLS["density"], 6.0, 7.0)
     d_b = cfg.projectile.diameter
-    near = [SimpleNamespace(summary=SimpleNamespace(final_depth=cfg.bed.fill_depth - 1.2 * d_b))]
+    deepest = cfg.bed.fill_depth - 1.2 * d_b
+    near = [_run("ok", deepest, ok=True)]
     deeper = deepened(cfg, near)
-    assert deeper.bed.fill_depth - near[0].summary.final_depth >= (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b - 1e-12
+    assert deeper.bed.fill_depth - deepest >= (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b - 1e-12
     assert deeper.bed.width == cfg.bed.width and deeper.projectile == cfg.projectile
     assert deepened(deeper, near) is None
+
+
+def _run(status, deepest, ok=False):
+    z = np.array([0.0, -deepest, -0.9 * deepest])
+    return SimpleNamespace(ok=ok, status=status, wall_time=1.0, trajectory=SimpleNamespace(z=z),
+                           summary=SimpleNamespace(final_depth=0.9 * deepest), config=None)
+
+
+def test_failed_drops_through_or_against_the_floor_deepen_the_pile():
+    cfg = setting_config(Config(), CONTROLS["density"], 6.0, 7.0)
+    d_b, fill = cfg.projectile.diameter, cfg.bed.fill_depth
+    shallow = _run("ok", fill - 3 * d_b, ok=True)
+    assert deepened(cfg, [shallow]) is None
+    through = _run("failed: projectile passed through the floor at step 900", 0.5 * fill)
+    assert deepened(cfg, [shallow, through]).bed.fill_depth >= fill + (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b - 1e-12
+    stuck = _run("time_limit", fill - 0.5 * d_b)  # never came to rest, against the floor
+    assert deepened(cfg, [shallow, stuck]) is not None
+
+
+def test_deepening_stops_at_its_limit_and_says_so(monkeypatch):
+    import scaling_laws.study as study
+    piles = []
+
+    def sweep(cfg, spec, out, **kwargs):  # every drop goes through the floor, however deep the pile
+        piles.append(cfg.bed.fill_depth)
+        return SimpleNamespace(runs=[_run("failed: projectile passed through the floor at step 10", 0.0)],
+                               failed=[])
+    monkeypatch.setattr(study, "run_sweep", sweep)
+    cfg = setting_config(Config(), CONTROLS["density"], 6.0, 7.0)
+    row, runs = study.run_setting(cfg, None, Path("density-6"), None)
+    assert len(piles) == study.MAX_DEEPENINGS + 1 and piles == sorted(piles) and len(set(piles)) == len(piles)
+    assert row["deepening_limit"] and row["deepened"] == study.MAX_DEEPENINGS and row["n_failed"] == 1
+    assert runs == [] and "analysis" in row
 
 
 def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_path):

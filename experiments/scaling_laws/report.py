@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.record import atomic_write
-from .study import CONTROLS, LAW_PARAMETERS, UEHARA, collapse_points, collapse_scatter, two_d_depth_exponents
+from .study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, LAW_PARAMETERS, MAX_DEEPENINGS, UEHARA, collapse_points,
+                    collapse_scatter, two_d_depth_exponents)
 
 
 def _pm(row: dict, key: str, digits: int = 3) -> str:
@@ -30,7 +31,9 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
              "t_stop/T_c | beta | floor clearance [D_b] | cost [core-min] |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        flag = "" if r.get("floor_clearance/D_b", 0) >= 2 else " (under 2)"
+        flag = "" if r.get("floor_clearance/D_b", 0) >= FLOOR_CLEARANCE_IN_DB else f" (under {FLOOR_CLEARANCE_IN_DB:g})"
+        if r.get("deepening_limit"):
+            flag += f" (still too shallow after {MAX_DEEPENINGS} deepenings)"
         lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | {r['n_drops']} | {r['n_beds']} | "
                      f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {_pm(r, 'd1/D_b')} | "
                      f"{_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | {_pm(r, 'final_depth/D_b')} | "
@@ -38,9 +41,10 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
                      f"{r.get('floor_clearance/D_b', math.nan):.2f}{flag} | {r['wall_time'] / 60:.1f}"
                      + (f" (deepened {r['deepened']}x)" if r.get("deepened") else "") + " |")
     own = [r for r in rows if (r["control"], r["value"]) in distinct(runs_by_setting)]
-    lines += ["", f"{sum(r['n_drops'] for r in own)} drops in {len(own)} configurations (the base is one of "
-              f"them, shared by every control), {sum(r['wall_time'] for r in own) / 3600:.1f} core-hours of "
-              "drops (the drops' own wall times, settling not counted).",
+    lines += ["", f"{sum(r['n_drops'] for r in own)} drops in {len(own)} configurations (one that several controls "
+              f"hold, such as the base, counts once), {sum(r['wall_time'] for r in own) / 3600:.1f} core-hours of "
+              "drops (the drops' own wall times, settling not counted); floor clearance: the pile's depth less the "
+              "deepest point any drop reached, failed drops included.",
               "", "| control | quantity | 2D exponent [95 %] | settings | drops | 3D | 3D claim |",
               "|---|---|---|---|---|---|---|"]
     for f in fits:

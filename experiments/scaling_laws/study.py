@@ -34,10 +34,14 @@ from bed2d.spec import G, Config, ConfigError, grain_layers
 
 MIN_WIDTH_IN_DB = 16
 FLOOR_CLEARANCE_IN_DB = 2.0
-DEPTH_AT_7_VC = 2.73
-"""d/D_b of the default at 7 sqrt(g D_b) (docs/validation.md), from which each setting's depth is guessed."""
-DENSITY_DEPTH_EXPONENT = 0.75
-"""The guess's d/D_b ~ (rho_b/rho_g)^0.75, as this study's rho_b/rho_g = 1.5-6 settings go (3D: 0.5)."""
+DEPTH_AT_7_VC = 2.56
+"""d/D_b of the base at 7 sqrt(g D_b) in its 16 D_b x 4.8 D_b box (docs/scaling.md), from which each
+setting's depth is guessed."""
+DEPTH_EXPONENTS = {"density": 0.72, "friction": -0.09, "size": 0.32}
+"""The guess's d/D_b ~ (rho_b/rho_g)^0.72 mu^-0.09 (D_b/d)^0.32: this study's own fits (docs/scaling.md)."""
+DEEPEST_BELOW_MEAN = 0.25
+"""How far [D_b] the deepest of a setting's beds goes below their mean at the top speed (the base: 0.22,
+docs/scaling.md): the fill makes room for it."""
 MAX_DEEPENINGS = 2
 """How many times a setting whose drops came too near the floor is run again in a deeper box."""
 
@@ -96,11 +100,13 @@ LAW_PARAMETERS = ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")
 
 
 def expected_depth(cfg: Config, max_speed: float) -> float:
-    """A guess of the deepest final depth [D_b]: the default's, scaled with the density ratio, as
-    1/sqrt(mu), and linearly in the impact speed. A wrong guess costs a rerun (:func:`deepened`)."""
-    density = cfg.projectile.density / cfg.bed.grain_density / (7800 / 2500)
-    return (DEPTH_AT_7_VC * max_speed / 7 * density ** DENSITY_DEPTH_EXPONENT
-            * math.sqrt(0.5 / max(cfg.bed.friction, 0.05)))
+    """A guess of the deepest final depth [D_b]: the base's, scaled by the study's measured exponents of
+    the density ratio, the friction and D_b/d, and linearly in the impact speed. A wrong guess costs a
+    rerun (:func:`deepened`)."""
+    base = control_values(Config())
+    here = control_values(cfg)
+    scale = math.prod((max(here[name], 0.05) / base[name]) ** b for name, b in DEPTH_EXPONENTS.items())
+    return DEPTH_AT_7_VC * max_speed / 7 * scale
 
 
 def setting_config(base: Config, control: Control, value: float, max_speed: float, box_rules: bool = True) -> Config:
@@ -109,17 +115,28 @@ def setting_config(base: Config, control: Control, value: float, max_speed: floa
     if not box_rules:
         return cfg
     d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
-    depth = (expected_depth(cfg, max_speed) + FLOOR_CLEARANCE_IN_DB) * d_b
+    depth = (expected_depth(cfg, max_speed) + DEEPEST_BELOW_MEAN + FLOOR_CLEARANCE_IN_DB) * d_b
     width = max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b)
     fill = max(cfg.bed.fill_depth, math.ceil(depth / d) * d)
     return cfg.replace(bed={"width": round(width, 9), "fill_depth": round(fill, 9)})
 
 
+def deepest_reach(cfg: Config, run) -> float:
+    """How deep [m] a run's projectile went, failed or not: the pile's whole depth for one that went
+    through the floor, else the deepest point of its record (a drop stuck on the floor stops there)."""
+    if "floor" in run.status:
+        return cfg.bed.fill_depth
+    z = np.asarray(run.trajectory.z, dtype=float)
+    z = z[np.isfinite(z)]
+    return float(max(0.0, -z.min())) if len(z) else 0.0
+
+
 def deepened(cfg: Config, runs) -> Config | None:
-    """The configuration in a pile deep enough for the deepest of ``runs`` to stop FLOOR_CLEARANCE_IN_DB
-    (plus half a D_b of margin) above the floor, or None when it already is."""
+    """The configuration in a pile deep enough for the deepest reach of ``runs`` (every run, the failed
+    ones too: those through the floor are the ones that need it) to lie FLOOR_CLEARANCE_IN_DB (plus half a
+    D_b of margin) above the floor, or None when it already does."""
     d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
-    deepest = max((r.summary.final_depth for r in runs), default=0.0)
+    deepest = max((deepest_reach(cfg, r) for r in runs), default=0.0)
     if cfg.bed.fill_depth - deepest >= FLOOR_CLEARANCE_IN_DB * d_b:
         return None
     fill = math.ceil((deepest + (FLOOR_CLEARANCE_IN_DB + 0.5) * d_b) / d) * d
@@ -141,16 +158,23 @@ def setting_name(control: Control, value: float) -> str:
 
 def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOptions | None, box_rules: bool = True,
                 **sweep_kwargs) -> tuple[dict, list]:
-    """The sweep of one setting (resumable), with ``box_rules`` deepened and run again while its drops come
-    too near the floor: its fitted numbers, SI and dimensionless, and its drops at rest. wall_time counts
-    every run."""
-    wall_time = 0.0
+    """The sweep of one setting (resumable), with ``box_rules`` deepened and run again while a drop (at rest
+    or failed) comes too near the floor, at most MAX_DEEPENINGS times: its fitted numbers, SI and
+    dimensionless, and its drops at rest. wall_time counts every run; ``deepening_limit`` says that the
+    last pile was still too shallow."""
+    wall_time, limit_hit = 0.0, False
     for deepenings in range(MAX_DEEPENINGS + 1 if box_rules else 1):
         sweep = run_sweep(cfg, spec, out, **sweep_kwargs)
-        runs = [r for r in sweep.runs if r.ok]
-        wall_time += sum(r.wall_time for r in sweep.runs)
-        deeper = deepened(cfg, runs)
-        if deeper is None or deepenings == MAX_DEEPENINGS or not box_rules:
+        every = sweep.runs
+        runs = [r for r in every if r.ok]
+        wall_time += sum(r.wall_time for r in every if math.isfinite(r.wall_time))
+        deeper = deepened(cfg, every) if box_rules else None
+        if deeper is None:
+            break
+        if deepenings == MAX_DEEPENINGS:
+            limit_hit = True
+            print(f"{out.name}: still nearer than {FLOOR_CLEARANCE_IN_DB:g} D_b to the floor after {MAX_DEEPENINGS} "
+                  "deepenings: reported as such")
             break
         print(f"{out.name}: a drop came nearer than {FLOOR_CLEARANCE_IN_DB:g} D_b to the floor; again in a pile "
               f"{deeper.bed.fill_depth * 100:.1f} cm deep")
@@ -159,7 +183,8 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
     row = {"n_drops": len(runs), "n_beds": len({r.config.bed.seed for r in runs}), "n_grains": None,
            "width/D_b": cfg.bed.width / d_b, "fill_depth/D_b": cfg.bed.fill_depth / d_b,
            "iterations": cfg.drop_iterations, "layers": grain_layers(cfg.bed),
-           "wall_time": wall_time, "deepened": deepenings}
+           "wall_time": wall_time, "deepened": deepenings, "deepening_limit": limit_hit,
+           "n_failed": len(every) - len(runs) + len(sweep.failed)}
     if runs:
         row["n_grains"] = runs[0].bed_stats.get("n_grains")
         top = max(r.summary.impact_speed for r in runs)
@@ -170,7 +195,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         row.update({"top_speed/V_c": top / math.sqrt(g * d_b),
                     "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": _se(depth),
                     "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": _se(stop),
-                    "floor_clearance/D_b": float(cfg.bed.fill_depth - max(r.summary.final_depth for r in runs)) / d_b,
+                    "floor_clearance/D_b": float(cfg.bed.fill_depth - max(deepest_reach(cfg, r) for r in every)) / d_b,
                     "beta": float(beta.mean()) if len(beta) else math.nan, "beta_se": _se(beta)})
     try:
         res = analyze(runs, options, bed=bed_summary(runs), close=True)
