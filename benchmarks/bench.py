@@ -11,6 +11,7 @@
     python benchmarks/bench.py --threads       # pymunk's threaded solver on 2 threads: speed and determinism
     python benchmarks/bench.py --memory        # peak RSS of settling and of a drop at about 1k, 4k, 16k, 64k grains;
                                                # RSS over a 100-drop sweep in one worker
+    python benchmarks/bench.py --store         # the sweep store's cost per drop at 1k-10k drops (synthetic runs)
 
 Writes benchmarks/results/bench.json and prints a table.
 """
@@ -422,6 +423,41 @@ def wide_freeze_lever(cfg, factor: float = 2.0, reaches=(3.0, FREEZE_REACH)) -> 
                        for reach in reaches]}
 
 
+STORE_SIZES = (1000, 2500, 10000)
+
+
+def store_scaling(sizes=STORE_SIZES) -> dict:
+    """The sweep store's own cost against the number of drops: opening a store of N configurations, storing
+    N finished runs one by one (each a run folder renamed into place and its row in runs.csv) and
+    listing them; synthetic 50-row runs, no simulation. Linear means the time per drop stays flat."""
+    from bed2d.execution.sweep import Store, drop_configs
+    from bed2d.record import Run, Trajectory, load_runs
+    from bed2d.spec import quick_config
+    t = np.linspace(0.0, 0.01, 50)
+    rows = []
+    for n in sizes:
+        configs = drop_configs(quick_config(), np.linspace(0.0, 0.3, n), [1])
+        with tempfile.TemporaryDirectory() as d:
+            start = time.perf_counter()
+            store = Store(Path(d), configs, ["drop.height"])
+            opened = time.perf_counter()
+            for key, c in store.by_key.items():
+                traj = Trajectory(t=t, z=-t, v=-np.ones(50), a=np.zeros(50), f_contact=np.zeros(50),
+                                  x=np.zeros(50), mass=1.0, diameter=c.projectile.diameter, height=c.drop.height,
+                                  rest_speed=0.02, smoothing_time=0.004)
+                store.put(key, Run(config=c, trajectory=traj))
+            store.write_table()
+            stored = time.perf_counter()
+            assert len(load_runs(d)) == n
+            listed = time.perf_counter()
+        rows.append({"drops": n, "open_ms_per_drop": (opened - start) / n * 1e3,
+                     "store_ms_per_drop": (stored - opened) / n * 1e3, "load_ms_per_drop": (listed - stored) / n * 1e3})
+    total = [r["open_ms_per_drop"] + r["store_ms_per_drop"] + r["load_ms_per_drop"] for r in rows]
+    slope = float(np.polyfit(np.log(sizes), np.log(np.array(total) * np.array(sizes)), 1)[0])
+    return {"rows": rows, "total_time_exponent": slope,
+            "largest_over_smallest_per_drop": total[-1] / total[0]}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reproduce", action="store_true", help="also time `bed2d reproduce`, fresh and cached (about 8 minutes)")
@@ -432,8 +468,17 @@ def main() -> None:
     ap.add_argument("--wide", action="store_true", help="freezing far grains in a box twice as wide (about 7 minutes)")
     ap.add_argument("--threads", action="store_true", help="pymunk's threaded solver: speed-up, determinism (2 minutes)")
     ap.add_argument("--memory", action="store_true", help="peak RSS at 1k-64k grains, a 100-drop sweep (about 20 minutes)")
+    ap.add_argument("--store", action="store_true", help="the sweep store's cost per drop at 1k-10k drops (about 2 minutes)")
     ap.add_argument("--only", action="store_true", help="skip the default drop and frame benchmarks")
     args = ap.parse_args()
+    physics = ("scaling", "sweep", "levers", "solver", "wide", "threads", "memory", "reproduce")
+    if args.only and not any(getattr(args, k) for k in physics):  # the store alone needs no bed
+        out = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
+               "store": store_scaling()}
+        RESULTS.mkdir(exist_ok=True)
+        (RESULTS / "bench-store.json").write_text(json.dumps(out, indent=2) + "\n")
+        print(json.dumps(out, indent=2))
+        return
     cfg = Config().replace(drop={"height": 0.2})
     bed, source = get_bed(cfg.bed, cfg.solver)
     out = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
@@ -459,12 +504,14 @@ def main() -> None:
     if args.memory:
         from memory import memory  # its fresh processes import the simulator alone, as a sweep worker does
         out["memory"] = memory()
+    if args.store:
+        out["store"] = store_scaling()
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)
     RESULTS.mkdir(exist_ok=True)
     name = "bench.json" if not args.only else "bench-" + "-".join(
-        k for k in ("scaling", "sweep", "levers", "solver", "wide", "threads", "memory", "reproduce") if getattr(args, k)) + ".json"
+        k for k in (*physics, "store") if getattr(args, k)) + ".json"
     (RESULTS / name).write_text(json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
 

@@ -120,3 +120,10 @@ def test_depth_scaling_gives_each_pile_the_rules_iterations(bench, tiny, cache_d
     assert deep["iterations"] == cfg.replace(bed={"fill_depth": fills[1]}).drop_iterations
     assert deep["grains"] > 1.5 * shallow["grains"]
     assert math.isfinite(result["drop_cost_exponent_in_layers"])
+
+
+def test_the_store_benchmark_stores_and_lists_every_drop(bench):
+    result = bench.store_scaling(sizes=(20, 40))
+    assert [r["drops"] for r in result["rows"]] == [20, 40]
+    assert all(r["store_ms_per_drop"] > 0 and r["load_ms_per_drop"] > 0 for r in result["rows"])
+    assert math.isfinite(result["total_time_exponent"])

@@ -255,7 +255,8 @@ def test_check_with_scaling_drops_a_lighter_projectile_beside_the_check(tmp_path
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
                  "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling"])
     table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
-    assert list(table) == LABELS + ["(g)"] and code in (0, 1)
+    assert list(table) == LABELS + ["(g)"]
+    assert code == (0 if all(t["passed"] for t in table.values()) else 1)  # exit 1 exactly when a row fails
     drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in load_runs(p)]
              for p in (tmp_path / "o", tmp_path / "o-lighter")]
     assert {r.config.projectile.density for r in load_runs(tmp_path / "o-lighter")} == {

@@ -248,6 +248,7 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
                 raise BackendError("a worker process died (out of memory?); finished drops are stored in "
                                    f"{out}, run the same sweep again to do the rest") from None
             finally:
+                store.write_table()  # sweep order again
                 progress.close()
     failed += [(k, store.rows[k]["status"]) for k in store.by_key
                if k not in todo and store.rows.get(k, {}).get("status", "").startswith("failed")]
@@ -369,20 +370,35 @@ class Store:
             tmp.rename(self.run_dir(key))  # the run appears complete or not at all
             error.unlink(missing_ok=True)
             self.rows[key] = _result_row(result.to_json())
-        self.write_table()
+        if key in self.tabled:
+            self.write_table()  # a drop tried again: its old row goes (rare, so the whole table)
+        else:
+            self._append_row(key)
         return self.rows[key]["status"]
 
-    def write_table(self) -> None:
-        """runs.csv: the varied fields and the results of every drop stored so far (SI units)."""
+    def _row_text(self, keys) -> str:
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=["key", *self.varied, *RESULT_FIELDS])
-        writer.writeheader()
-        for key, cfg in self.by_key.items():
-            if key in self.rows:
-                writer.writerow({"key": key, **{name: _get(cfg, name) for name in self.varied},
-                                 **{f: self.rows[key].get(f) for f in RESULT_FIELDS}})
-        with atomic_write(self.out / RUNS_TABLE) as fh:
-            fh.write(buf.getvalue())
+        for key in keys:
+            cfg = self.by_key[key]
+            writer.writerow({"key": key, **{name: _get(cfg, name) for name in self.varied},
+                             **{f: self.rows[key].get(f) for f in RESULT_FIELDS}})
+        return buf.getvalue()
+
+    def write_table(self) -> None:
+        """runs.csv, rewritten whole and atomically: the varied fields and the results of every drop stored
+        so far (SI units), in sweep order. Done when the store opens and when a sweep ends; in between
+        each finished drop appends its row (one write, so a sweep of N drops costs O(N), not O(N^2))."""
+        header = ",".join(["key", *self.varied, *RESULT_FIELDS]) + "\r\n"  # csv's own line ending
+        keys = [k for k in self.by_key if k in self.rows]
+        with atomic_write(self.out / RUNS_TABLE, newline="") as fh:
+            fh.write(header + self._row_text(keys))
+        self.tabled = set(keys)
+
+    def _append_row(self, key: str) -> None:
+        with open(self.out / RUNS_TABLE, "a", newline="") as fh:
+            fh.write(self._row_text([key]))
+        self.tabled.add(key)
 
 
 def _get(cfg: Config, name: str):

@@ -35,14 +35,15 @@ class atomic_write:
     The folder of ``path`` is made if it does not exist.
     """
 
-    def __init__(self, path: str | Path, mode: str = "w"):
+    def __init__(self, path: str | Path, mode: str = "w", newline: str | None = None):
         self.path = Path(path)
         self.mode = mode
+        self.newline = newline
 
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
-        self.fh = os.fdopen(fd, self.mode)
+        self.fh = os.fdopen(fd, self.mode, newline=self.newline) if "b" not in self.mode else os.fdopen(fd, self.mode)
         return self.fh
 
     def __exit__(self, exc_type, exc, tb):

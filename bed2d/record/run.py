@@ -20,6 +20,7 @@ import json
 import math
 import platform
 from dataclasses import dataclass, field
+from functools import cache
 from importlib import metadata
 from pathlib import Path
 
@@ -34,15 +35,20 @@ RUN_FILE = "run.json"
 
 
 def versions() -> dict[str, str]:
-    """Versions of bed2d, pymunk (if installed), numpy and Python."""
-    out = {}
+    """Versions of bed2d, pymunk (if installed), numpy and Python (a fresh dict each call)."""
+    return dict(_installed_versions())
+
+
+@cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    """Looked up once a process: every run and every run key asks."""
+    out = []
     for name in ("bed2d", "pymunk", "numpy"):
         try:
-            out[name] = metadata.version(name)
+            out.append((name, metadata.version(name)))
         except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    out["python"] = platform.python_version()
-    return out
+            out.append((name, "not installed"))
+    return (*out, ("python", platform.python_version()))
 
 
 @dataclass
