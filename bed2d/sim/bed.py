@@ -91,17 +91,23 @@ def settling_fields(solver: SolverSpec) -> dict:
     return {k: v for k, v in asdict(solver).items() if k != "iterations"}
 
 
-def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
-    """Pour and settle a bed: step until the fastest grain is slower than spec.settle_speed."""
-    start = time.perf_counter()
+def poured_grains(spec: BedSpec) -> tuple[np.ndarray, np.ndarray, float]:
+    """The pour of spec's seed before it settles: the grains' diameters [m], their places on the loose
+    grid [m] (at rest), and the time [s] its top row takes to fall to the floor, before which no rest
+    test is made. Every engine that pours a bed2d bed starts from these (the DEM cross-check does)."""
     rng = np.random.default_rng(spec.seed)
     diameters = pour_diameters(spec, rng)
     position = pour_positions(spec, diameters, rng)
+    return diameters, position, math.sqrt(2 * position[:, 1].max() / spec.gravity)
+
+
+def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
+    """Pour and settle a bed: step until the fastest grain is slower than spec.settle_speed."""
+    start = time.perf_counter()
+    diameters, position, fall_time = poured_grains(spec)
     space = make_space(spec, replace(solver, iterations=solver.settle_iterations))
     bodies = add_grains(space, spec, diameters / 2, position)
     reader = BodyReader(space, bodies)
-    # Grains start at rest: do not test for rest before the top row could have landed.
-    fall_time = math.sqrt(2 * position[:, 1].max() / spec.gravity)
     n_max = int(math.ceil(spec.max_settle_time / solver.dt))
     progress = progress or Progress(None, quiet=True)
     progress.start(f"settling {len(diameters)} grains", total=n_max, unit="step")

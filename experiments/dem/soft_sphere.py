@@ -42,7 +42,7 @@ from scipy.spatial import cKDTree
 import bed2d
 from bed2d.execution.sweep import height_for_speed, physics_versions
 from bed2d.record import Run, Trajectory, atomic_write
-from bed2d.sim.bed import Bed, pour_diameters, pour_positions, with_stats
+from bed2d.sim.bed import Bed, poured_grains, with_stats
 from bed2d.sim.drop import impact_setup
 from bed2d.sim.world import projectile_mass
 from bed2d.spec import Config, ConfigError
@@ -298,16 +298,14 @@ def dem_bed(cfg: Config, folder: Path) -> Bed:
 
 
 def poured_bed(cfg: Config) -> tuple[Bed, float]:
-    """bed2d's pour before it settles: the same grains on the same loose grid (bed2d.sim.bed.build_bed's
-    first draws from the seed), at rest; and the time its top row takes to fall to the floor [s]."""
-    rng = np.random.default_rng(cfg.bed.seed)
-    diameters = pour_diameters(cfg.bed, rng)
-    position = pour_positions(cfg.bed, diameters, rng)
+    """bed2d's pour before it settles (bed2d.sim.bed.poured_grains): the same grains on the same loose
+    grid, at rest; and the time its top row takes to fall to the floor [s]."""
+    diameters, position, fall_time = poured_grains(cfg.bed)
     n = len(diameters)
     bed = Bed(spec=cfg.bed, solver=cfg.solver, radius=diameters / 2, position=position, angle=np.zeros(n),
               velocity=np.zeros((n, 2)), angular_velocity=np.zeros(n), settle_time=0.0, settle_wall_time=0.0,
               settled=False)
-    return bed, math.sqrt(2 * position[:, 1].max() / cfg.bed.gravity)
+    return bed, fall_time
 
 
 PREPARATIONS = ("bed2d", "pour")
