@@ -48,38 +48,109 @@ by under 1e-4 relative (tested)."""
 
 @dataclass(frozen=True)
 class LawForm:
-    """A law's shape: F/m = sum_j F_j f_j(s), c = sum_j c_j h_j(s), and whether r is fitted (else r = 1)."""
+    """A law's shape: F/m = sum_j F_j f_j(s), c = sum_j c_j h_j(s), and whether r is fitted (else r = 1).
+
+    One subclass a form says its bases, the bounds of its coefficients, how to evaluate it and what its
+    numbers mean; the fit and the integration are written once for all of them.
+    """
 
     name: str
     description: str
-    kind: str                      # "tabulated" (hat functions on a grid), "linear" (F = F0 + k s) or "paper"
     entry: bool                    # fit r
-    grid_step: float = GRID_STEP   # D_b, tabulated only
 
     def grid(self, drops: list[DropData]) -> np.ndarray:
-        """The depth grid [m] of a tabulated law: every grid_step D_b from 0 to the deepest final depth."""
+        """The law's depth grid [m] (empty: a parametric form has none)."""
+        return np.zeros(0)
+
+    def F_basis(self, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def c_basis(self, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        return np.ones((len(s), 1))  # one c = 1/d1
+
+    def F_lower_bounds(self, n_F: int) -> np.ndarray:
+        """Least values of the F coefficients in the fit (F/m >= 0 unless a form says otherwise)."""
+        return np.zeros(n_F)
+
+    def F_increments(self, n_F: int) -> np.ndarray:
+        """The F coefficients as a matrix times the fitted unknowns (the identity: the coefficients themselves)."""
+        return np.eye(n_F)
+
+    def evaluators(self, grid: np.ndarray, F_coef: np.ndarray, c_coef: np.ndarray):
+        """F/m and c as fast functions of depth arrays (the integration's inner loop)."""
+        k, c0 = float(F_coef[-1]), float(c_coef[0])
+        return (lambda s: k * s), (lambda s: c0)
+
+    def parameters(self, F_coef: np.ndarray, c_coef: np.ndarray, r: float, g: float, diameter: float) -> dict:
+        """The fitted numbers, dimensionless too."""
+        k, c = float(F_coef[-1]), float(c_coef[0])
+        return {"k_over_m": k, "(k/m)/(g/D_b)": k * diameter / g, "c": c, "d1": 1 / c if c > 0 else math.inf,
+                "D_b/d1": c * diameter, "entry_speed_ratio": float(r)}
+
+
+@dataclass(frozen=True)
+class PaperLaw(LawForm):
+    """The paper's F = k s and one d1."""
+
+    def F_basis(self, s, grid):
+        return s[:, None]
+
+
+@dataclass(frozen=True)
+class OffsetLaw(LawForm):
+    """F = F0 + k s and one d1: a friction offset at the surface, which may be negative."""
+
+    def F_basis(self, s, grid):
+        return np.column_stack([np.ones_like(s), s])
+
+    def F_lower_bounds(self, n_F):
+        return np.array([-np.inf, 0.0])
+
+    def evaluators(self, grid, F_coef, c_coef):
+        F0, k, c0 = float(F_coef[0]), float(F_coef[1]), float(c_coef[0])
+        return (lambda s: F0 + k * s), (lambda s: c0)
+
+    def parameters(self, F_coef, c_coef, r, g, diameter):
+        F0 = float(F_coef[0])
+        return {**super().parameters(F_coef, c_coef, r, g, diameter), "F0_over_m": F0, "F0/(m g)": F0 / g}
+
+
+@dataclass(frozen=True)
+class TabulatedLaw(LawForm):
+    """F/m and c on a depth grid, linear between its points and constant beyond; F never falls with depth."""
+
+    grid_step: float = GRID_STEP   # D_b
+
+    def grid(self, drops):
+        """Every grid_step D_b from 0 to the deepest final depth [m]."""
         D = drops[0].diameter
-        if self.kind != "tabulated":
-            return np.zeros(0)
         reach = max(d.final_depth for d in drops) / D
         top = max(self.grid_step, math.ceil(reach / self.grid_step - 1e-9) * self.grid_step)
         return np.arange(0.0, top + 1e-9, self.grid_step) * D
 
-    def F_basis(self, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
-        if self.kind == "tabulated":
-            return hat_basis(s, grid)
-        if self.kind == "linear":
-            return np.column_stack([np.ones_like(s), s])
-        return s[:, None]  # paper: F = k s
+    def F_basis(self, s, grid):
+        return hat_basis(s, grid)
 
-    def c_basis(self, s: np.ndarray, grid: np.ndarray) -> np.ndarray:
-        return hat_basis(s, grid) if self.kind == "tabulated" else np.ones((len(s), 1))
+    def c_basis(self, s, grid):
+        return hat_basis(s, grid)
+
+    def F_increments(self, n_F):
+        # F_j = sum of increments >= 0. Without this the deepest grid points, which only the last
+        # moments of the fastest drops see, can take F = 0 there and let the law sink forever.
+        return np.tril(np.ones((n_F, n_F)))
+
+    def evaluators(self, grid, F_coef, c_coef):
+        # the hat coefficients are the table's values, so np.interp is the law itself
+        return (lambda s: np.interp(s, grid, F_coef)), (lambda s: np.interp(s, grid, c_coef))
+
+    def parameters(self, F_coef, c_coef, r, g, diameter):
+        return {}
 
 
 FORMS = (
-    LawForm("tabulated", "F(s)/m and c(s) tabulated every 0.25 D_b, entry ratio r", "tabulated", True),
-    LawForm("paper", "the paper's k|z| and one d1 (r = 1)", "paper", False),
-    LawForm("paper_entry", "F0 + k|z|, one d1, entry ratio r", "linear", True),
+    TabulatedLaw("tabulated", "F(s)/m and c(s) tabulated every 0.25 D_b, entry ratio r", True),
+    PaperLaw("paper", "the paper's k|z| and one d1 (r = 1)", False),
+    OffsetLaw("paper_entry", "F0 + k|z|, one d1, entry ratio r", True),
 )
 """The forms compared. forcelaw.json's "law" is the one that closes best out of sample; the first's
 depth grid carries every form's tables."""
@@ -161,15 +232,7 @@ class FittedLaw:
         return {"final_depth": s, "stop_time": t_stop, "z": z_out}
 
     def _evaluators(self):
-        """F/m and c as fast functions of depth arrays (the integration's inner loop). A tabulated law's
-        hat coefficients are its table's values, so np.interp is the law itself."""
-        grid, Fc, cc = self.grid, self.F_coef, self.c_coef
-        if self.form.kind == "tabulated":
-            return (lambda s: np.interp(s, grid, Fc)), (lambda s: np.interp(s, grid, cc))
-        c0 = float(cc[0])
-        if self.form.kind == "linear":
-            return (lambda s: Fc[0] + Fc[1] * s), (lambda s: c0)
-        return (lambda s: Fc[0] * s), (lambda s: c0)
+        return self.form.evaluators(self.grid, self.F_coef, self.c_coef)
 
     def to_json(self, diameter: float, depth: np.ndarray | None = None) -> dict:
         """The law as tables on a depth grid (its own, else ``depth``) that anyone can integrate without bed2d."""
@@ -192,15 +255,7 @@ class FittedLaw:
 
     def parameters(self, diameter: float) -> dict:
         """The fitted numbers of a parametric form, dimensionless too (empty for the tabulated one)."""
-        if self.form.kind == "tabulated":
-            return {}
-        k = self.F_coef[-1]
-        out = {"k_over_m": k, "(k/m)/(g/D_b)": k * diameter / self.gravity, "c": self.c_coef[0],
-               "d1": 1 / self.c_coef[0] if self.c_coef[0] > 0 else math.inf,
-               "D_b/d1": self.c_coef[0] * diameter, "entry_speed_ratio": self.entry_speed_ratio}
-        if self.form.kind == "linear":
-            out.update({"F0_over_m": self.F_coef[0], "F0/(m g)": self.F_coef[0] / self.gravity})
-        return {key: float(x) for key, x in out.items()}
+        return self.form.parameters(self.F_coef, self.c_coef, self.entry_speed_ratio, self.gravity, diameter)
 
 
 @dataclass(frozen=True)
@@ -239,8 +294,9 @@ def energy_path(d: DropData, form: LawForm, grid: np.ndarray) -> EnergyPath | No
 
 def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None,
             paths: list[EnergyPath] | None = None) -> FittedLaw:
-    """Least squares on the energy-depth rows of ``drops``, with F/m >= 0, c >= 0 and 0 <= r <= 1;
-    a tabulated F/m also never falls with depth."""
+    """Least squares on the energy-depth rows of ``drops``, with c >= 0, 0 <= r <= 1 and the form's own
+    bounds on F: F/m >= 0 for the paper's k s and the tabulated law (which also never falls with depth),
+    F0 unbounded in F0 + k s."""
     grid = form.grid(drops) if grid is None else grid
     paths = [p for p in (paths or [energy_path(d, form, grid) for d in drops]) if p is not None]
     if not paths:
@@ -253,14 +309,9 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
     hi[0] = 1.0 if form.entry else np.inf
     if not form.entry:
         lo[0], hi[0] = 0.0, 1e-12  # the column is 0; keep r^2 pinned
-    if form.kind == "linear":
-        lo[1] = -np.inf  # F0 may be negative: the friction offset of F0 + k s
+    lo[1:1 + n_F] = form.F_lower_bounds(n_F)
     rise = np.eye(X.shape[1])
-    if form.kind == "tabulated":
-        # F/m never falls with depth: F_j = sum of increments >= 0. Without this the deepest grid
-        # points, which only the last moments of the fastest drops see, can take F = 0 there and
-        # let the law sink forever.
-        rise[1:1 + n_F, 1:1 + n_F] = np.tril(np.ones((n_F, n_F)))
+    rise[1:1 + n_F, 1:1 + n_F] = form.F_increments(n_F)
     p = rise @ lsq_linear(X @ rise, y, bounds=(lo, hi)).x
     return FittedLaw(form=form, grid=grid, F_coef=p[1:1 + n_F], c_coef=p[1 + n_F:],
                      entry_speed_ratio=math.sqrt(max(p[0], 0.0)) if form.entry else 1.0, gravity=drops[0].gravity)
