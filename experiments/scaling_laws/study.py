@@ -27,6 +27,7 @@ import numpy as np
 from scipy import stats
 
 from bed2d.analysis import AnalysisError, AnalysisOptions, analyze
+from bed2d.analysis.resampling import standard_error
 from bed2d.execution.sweep import SweepSpec, run_sweep
 from bed2d.output.report import bed_summary
 from bed2d.record import atomic_write
@@ -193,10 +194,10 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
         stop = np.array([s.stop_time for s in at_top]) / math.sqrt(d_b / g)
         beta = height_exponents(runs)
         row.update({"top_speed/V_c": top / math.sqrt(g * d_b),
-                    "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": _se(depth),
-                    "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": _se(stop),
+                    "final_depth/D_b": float(depth.mean()), "final_depth/D_b_se": standard_error(depth),
+                    "stop_time/T_c": float(np.nanmean(stop)), "stop_time/T_c_se": standard_error(stop),
                     "floor_clearance/D_b": float(cfg.bed.fill_depth - max(deepest_reach(cfg, r) for r in every)) / d_b,
-                    "beta": float(beta.mean()) if len(beta) else math.nan, "beta_se": _se(beta)})
+                    "beta": float(beta.mean()) if len(beta) else math.nan, "beta_se": standard_error(beta)})
     try:
         res = analyze(runs, options, bed=bed_summary(runs), close=True)
     except AnalysisError as exc:
@@ -263,11 +264,6 @@ def two_d_depth_exponents(rows: list[dict], fits: list[dict]) -> dict[str, float
             if f["quantity"] == "final_depth/D_b" and math.isfinite(f["exponent"])}
     exps["beta"] = float(np.nanmedian([r.get("beta", math.nan) for r in rows]))
     return exps
-
-
-def _se(x: np.ndarray) -> float:
-    x = x[np.isfinite(x)]
-    return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from bed2d.analysis import MIN_REALIZATIONS, AnalysisOptions, analyze, pooled_ratios
+from bed2d.analysis.resampling import standard_error
 from bed2d.sim.bed import settling_fields
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -119,7 +120,7 @@ def measure(runs, base: Config, options: AnalysisOptions) -> tuple[dict, object]
     depths = np.array([r.summary.final_depth for r in ok if r.config.drop.height == top]) / D
     row.update({
         "depth_top/D_b": float(depths.mean()),
-        "depth_top/D_b_err": float(depths.std(ddof=1) / math.sqrt(len(depths))) if len(depths) > 1 else float("nan"),
+        "depth_top/D_b_err": standard_error(depths),
         "t_stop_fast/T_c": j["stop_time"]["fast_mean/T_c"],
         "t_stop_fast/T_c_err": j["stop_time"]["fast_mean/T_c"] * j["stop_time"]["fast_rel_spread"]
         / math.sqrt(max(1, j["stop_time"].get("n_fast", 1))),

@@ -40,6 +40,7 @@ import numpy as np
 from scipy import stats
 
 from bed2d.analysis import AnalysisOptions, analyze, depth_drift, depth_drift_interval, depth_scatter, pooled_ratios
+from bed2d.analysis.resampling import standard_error
 from bed2d.sim.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
@@ -86,7 +87,7 @@ def paired_change(res, ref, field: str) -> tuple[float, float]:
     new = {(x.seed, x.height): getattr(x, field) for x in res.drops}
     old = {(x.seed, x.height): getattr(x, field) for x in ref.drops}
     rel = np.array([new[k] / old[k] - 1 for k in new if k in old and old[k] > 0 and np.isfinite(new[k])])
-    return float(rel.mean()), float(rel.std(ddof=1) / math.sqrt(len(rel)))
+    return float(rel.mean()), standard_error(rel)
 
 
 def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
