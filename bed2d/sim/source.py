@@ -12,8 +12,9 @@ from functools import cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent
-BED_MODULES = ("spec.py", "sim/world.py", "sim/geometry.py", "sim/bed.py")
-"""What a settled bed depends on: the rules, the world, the pour and the settling."""
+BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py")
+"""What a settled bed depends on beyond its spec: the world, the pour and the settling. (bed2d/spec.py is
+not here: what it decides reaches a bed or a drop only through the spec's values, which the keys hold.)"""
 DROP_MODULES = BED_MODULES + ("sim/drop.py", "record/trajectory.py")
 """What a recorded drop and its summary depend on: the bed's modules, the drop loop, the summary."""
 
