@@ -8,7 +8,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from bed2d.analysis import DropData, forcelaw
-from bed2d.analysis.closure import FORMS, FittedLaw, closure, compare_laws, energy_path, fit_law
+from bed2d.analysis.closure import closure, compare_laws, energy_path, fit_law
+from bed2d.analysis.laws import FORMS, FittedLaw
 from bed2d.analysis.transient import entry_transient
 from bed2d.spec import G
 

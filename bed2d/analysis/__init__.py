@@ -11,8 +11,8 @@ pointed at runs made elsewhere. The recipe (the paper, Fig. 3), one module a ste
    d(H) and d(v0), and the final depth the fitted law predicts;
 4. :mod:`.resampling`: errors from a bootstrap over drops and over bed realizations;
 5. :mod:`.transient`: the entry transient of each drop (the speed it keeps, its peak);
-6. :mod:`.closure`: laws fitted on the kinetic energy against depth from the surface,
-   integrated back from each impact speed: how well each gives back the drops;
+6. :mod:`.closure`: laws (their forms in :mod:`.laws`) fitted on the kinetic energy against
+   depth from the surface, integrated back from each impact speed: how well each gives back the drops;
 7. :mod:`.result`: :func:`analyze` and the :class:`ForceLawResult`; :mod:`.trends`
    turns a result into the pass/fail checks of ``bed2d check``.
 
