@@ -19,10 +19,8 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
-import tomllib
 import warnings
 from dataclasses import dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
 import tomli_w
@@ -209,11 +207,29 @@ class DropSpec(_Spec):
         "5 moves the default's final depths by under 2 % (benchmarks/bench.py --levers)"))
 
 
+ENGINES = ("pymunk", "box2d")
+PYMUNK_FIELDS = ("iterations", "settle_iterations", "collision_slop", "overlap_relaxation_time", "broadphase")
+"""Solver fields only pymunk reads: left at their defaults when no phase runs on pymunk."""
+BOX2D_FIELDS = ("substeps", "contact_hertz", "contact_damping_ratio", "contact_push_speed", "threads")
+"""Solver fields only Box2D reads: left at their defaults when no phase runs on Box2D."""
+
+
 @dataclass(frozen=True)
 class SolverSpec(_Spec):
-    """pymunk solver settings, scaled to the grain size rather than pymunk's absolute defaults."""
+    """The rigid-body engine and its settings, scaled to the grain size rather than the engines' absolute
+    defaults. pymunk (Chipmunk 2) solves contacts by sequential impulses with ``iterations``; Box2D v3
+    (``pip install 'bed2d[box2d]'``) by a soft step: ``substeps`` per step, contacts as springs of
+    ``contact_hertz`` with ``contact_damping_ratio``, overlaps pushed out at ``contact_push_speed``."""
 
     SECTION = "solver"
+    engine: str = _spec_field("pymunk", _rule(
+        "", "must be 'pymunk' or 'box2d'", lambda s: s in ENGINES,
+        "the engine that runs the drop: pymunk (the reference) or box2d (the fast option, extra bed2d[box2d])",
+        kind=str))
+    bed_engine: str = _spec_field("same", _rule(
+        "", "must be 'same', 'pymunk' or 'box2d'", lambda s: s in ("same", *ENGINES),
+        "the engine that pours and settles the bed ('same': solver.engine); either engine drops into "
+        "either's bed", kind=str))
     dt: float = _spec_field(1e-4, _positive("s", "time step"))
     iterations: int | str = _spec_field(AUTO, {**_positive(
         "", "solver iterations per step of the drop: 'auto' follows the bed's depth in grain layers "
@@ -231,6 +247,48 @@ class SolverSpec(_Spec):
     broadphase: str = _spec_field("hash", _rule(
         "", "must be 'hash' or 'tree'", lambda s: s in ("hash", "tree"),
         "collision broadphase: pymunk's spatial hash, or its default bounding-box tree", kind=str))
+    substeps: int = _spec_field(8, _positive(
+        "", "box2d: sub-steps per time step (its soft step's iterations; contacts stiffer than a quarter of "
+        "the sub-step rate are capped there)", int))
+    contact_hertz: float | str = _spec_field(AUTO, {**_positive(
+        "Hz", "box2d: stiffness of a contact as the frequency of its spring ('auto': a quarter of the "
+        "sub-step rate, the stiffest Box2D allows; rigid grains are the limit of high hertz)"), "auto": True})
+    contact_damping_ratio: float = _spec_field(10.0, _positive(
+        "1", "box2d: damping ratio of a contact's spring (Box2D's default 10: overdamped, no bounce)"))
+    contact_push_speed: float = _spec_field(0.006, _positive(
+        "m/s", "box2d: the largest speed at which an overlap is pushed apart (Box2D's 3 length units/s, "
+        "its unit here the mean grain diameter)"))
+    threads: int = _spec_field(1, _positive(
+        "", "box2d: worker threads of its solver (1: none; the same spec gives the same trajectory at any "
+        "count only if Box2D's determinism holds, tested)", int))
+
+    def __post_init__(self):
+        super().__post_init__()
+        phases = {self.engine, self.settle_engine}
+        defaults = {f.name: f.default for f in fields(self)}
+        for engine, names in (("pymunk", PYMUNK_FIELDS), ("box2d", BOX2D_FIELDS)):
+            if engine in phases:
+                continue
+            for name in names:
+                if getattr(self, name) != defaults[name]:
+                    raise ConfigError(f"solver.{name} = {getattr(self, name)!r}: read by {engine} only, and "
+                                      f"neither the drop (solver.engine = {self.engine!r}) nor the bed runs on it")
+        if self.engine != "pymunk" and self.iterations != AUTO:
+            raise ConfigError(f"solver.iterations = {self.iterations!r}: the drop's pymunk iterations; with "
+                              "solver.engine = 'box2d' its sub-steps are solver.substeps")
+        if self.settle_engine != "pymunk" and self.settle_iterations != defaults["settle_iterations"]:
+            raise ConfigError(f"solver.settle_iterations = {self.settle_iterations!r}: pymunk's settling only "
+                              f"(the bed settles on {self.settle_engine})")
+
+    @property
+    def settle_engine(self) -> str:
+        """The engine that settles the bed (bed_engine, with 'same' resolved)."""
+        return self.engine if self.bed_engine == "same" else self.bed_engine
+
+    def contact_hertz_for(self, dt: float | None = None) -> float:
+        """box2d: contact_hertz [Hz], 'auto' resolved to a quarter of the sub-step rate."""
+        dt = self.dt if dt is None else dt
+        return 0.25 * self.substeps / dt if self.contact_hertz == AUTO else float(self.contact_hertz)
 
 
 @dataclass(frozen=True)
@@ -354,53 +412,5 @@ def did_you_mean(word: str, options) -> str:
     return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(options)})"
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The tables of a TOML file; unreadable or malformed files are a one-line ConfigError."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: malformed TOML ({exc})") from None
-
-
-def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
-    """Read a TOML file (missing sections and fields take defaults), then apply overrides.
-
-    A ``[sweep]`` table is left alone here: it is what ``bed2d sweep`` varies
-    (:func:`bed2d.execution.sweep.load_sweep`).
-    """
-    cfg = Config()
-    if path is not None:
-        data = read_toml(path)
-        data.pop("sweep", None)
-        cfg = Config.from_dict(data)
-    return with_overrides(cfg, overrides or [])
-
-
-def with_overrides(cfg: Config, overrides: list[str]) -> Config:
-    """Apply ``section.field=value`` strings (values parsed as TOML, else as strings)."""
-    data = cfg.to_dict()
-    for item in overrides:
-        key, sep, raw = item.partition("=")
-        section, dot, name = key.strip().partition(".")
-        if not sep or not dot:
-            raise ConfigError(f"--set {item!r}: must look like section.field=value")
-        if section not in data:
-            raise ConfigError(f"{section}: unknown section{did_you_mean(section, data)}")
-        if name not in data[section]:
-            raise ConfigError(f"{section}.{name}: unknown field{did_you_mean(name, data[section])}")
-        data[section][name] = _parse_value(raw.strip())
-    return Config.from_dict(data)
-
-
-def _parse_value(raw: str) -> Any:
-    if raw.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
-        return float(raw)
-    try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw
+# reading TOML and --set overrides: bed2d/spec_toml.py, re-exported here (it needs Config above)
+from .spec_toml import load_config, read_toml, with_overrides  # noqa: E402,F401

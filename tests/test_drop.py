@@ -106,7 +106,8 @@ def test_failure_is_reported_with_partial_data(tiny_bed, tiny):
 
 def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
     import bed2d.sim.drop as drop_module
-    real = drop_module.make_space
+    import bed2d.sim.world as world
+    real = world.make_space
 
     def without_floor(bed, solver):
         space = real(bed, solver)
@@ -114,7 +115,7 @@ def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
         space.remove(floor)
         return space
 
-    monkeypatch.setattr(drop_module, "make_space", without_floor)
+    monkeypatch.setattr(world, "make_space", without_floor)
     run = drop_module.drop(tiny_bed, tiny.replace(drop={"height": 0.05}))
     assert run.status.startswith("failed: ") and ("left the container" in run.status or "floor" in run.status)
     assert len(run.trajectory) > 0
@@ -136,13 +137,13 @@ class _Kick:
         self.position = position
 
     def __call__(self, state):
-        state.projectile.position = self.position(state)
+        state.engine.body.position = self.position(state)  # the pymunk engine's projectile body
 
 
 @pytest.mark.parametrize("position, reason", [
     (lambda s: (float("nan"), float("nan")), "not finite"),
-    (lambda s: (-0.05, s.projectile.position.y), "side wall"),
-    (lambda s: (s.projectile.position.x, -0.05), "floor"),
+    (lambda s: (-0.05, s.engine.body.position.y), "side wall"),
+    (lambda s: (s.engine.body.position.x, -0.05), "floor"),
 ])
 def test_projectile_detectors(tiny_bed, tiny, position, reason):
     run = drop(tiny_bed, tiny.replace(drop={"height": 0.05}), writers=[_Kick(position)])
@@ -154,19 +155,18 @@ def test_projectile_detectors(tiny_bed, tiny, position, reason):
 def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
     import pymunk
     from bed2d.sim.drop import FarGrainFreezer
-    from bed2d.sim.world import BodyReader, add_grains, add_projectile, make_space
-    space = make_space(tiny.bed, tiny.solver)
-    grains = add_grains(space, tiny.bed, tiny_bed.radius, tiny_bed.position)
-    body = add_projectile(space, tiny.bed, tiny.projectile, (0.005, 0.05), (0.0, 0.0))
-    freezer = FarGrainFreezer(grains, body, reach=0.02, slow=1.0)
-    reader = BodyReader(space, grains)
+    from bed2d.sim.engine import make_engine
+    engine = make_engine("pymunk", tiny.bed, tiny.solver, tiny_bed.radius, tiny_bed.position)
+    engine.add_projectile(tiny.projectile, (0.005, 0.05), (0.0, 0.0))
+    grains, body = engine.grains, engine.body
+    freezer = FarGrainFreezer(engine, reach=0.02, slow=1.0)
     masses = [(g.mass, g.moment) for g in grains]  # before freezing, as add_grains made them
-    freezer.update(reader.read(), depth=0.0)
+    freezer.update(engine.read_grains(), depth=0.0)
     far = np.hypot(tiny_bed.position[:, 0] - 0.005, tiny_bed.position[:, 1] - 0.05) > 0.02
     assert freezer.n_frozen == far.sum() > 0
     assert all((g.body_type == pymunk.Body.KINEMATIC) == f for g, f in zip(grains, far))
     body.position = (tiny.bed.width - 0.005, 0.05)  # the projectile moves away: the other side thaws
-    freezer.update(reader.read(), depth=0.0)
+    freezer.update(engine.read_grains(), depth=0.0)
     thawed = 0
     for g, f, was, m in zip(grains, freezer.frozen, far, masses):
         assert (g.body_type == pymunk.Body.KINEMATIC) == f
@@ -174,7 +174,7 @@ def test_far_grains_freeze_and_thaw(tiny_bed, tiny):
             assert (g.mass, g.moment) == m
             thawed += 1
     assert thawed > 0
-    space.step(tiny.solver.dt)
+    engine.step(tiny.solver.dt)
     assert all(np.isfinite(g.position.x) for g in grains)
 
 

@@ -2,21 +2,21 @@
 
 A :class:`Bed` is plain data (arrays of radii, positions and velocities, plus
 its statistics), so it can be cached, sent to another process, and rebuilt into
-a pymunk space by :mod:`bed2d.sim.world`.
+either engine's world (:mod:`bed2d.sim.engine`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
 from .geometry import POURED_AREA_FRACTION, bulk_area_fraction, surface_profile
 from ..progress import Progress
-from ..spec import BedSpec, SolverSpec
-from .world import BodyReader, add_grains, make_space
+from ..spec import BOX2D_FIELDS, PYMUNK_FIELDS, BedSpec, SolverSpec
+from .engine import make_engine
 
 SETTLE_CHECK_EVERY = 100
 """Steps between checks of the fastest grain during settling."""
@@ -86,9 +86,14 @@ def pour_positions(spec: BedSpec, diameters: np.ndarray, rng: np.random.Generato
 
 
 def settling_fields(solver: SolverSpec) -> dict:
-    """The solver settings a settled bed depends on: all but the drop phase's ``iterations``
-    (settling runs with ``settle_iterations``), so drops with any iteration count share one bed."""
-    return {k: v for k, v in asdict(solver).items() if k != "iterations"}
+    """The solver settings a settled bed depends on: the engine that settles it and that engine's
+    settings, but not the drop phase's (``iterations``; the drop's engine), so drops with any iteration
+    count, or on either engine, share one bed."""
+    engine = solver.settle_engine
+    skip = {"iterations", "engine", "bed_engine", *(BOX2D_FIELDS if engine == "pymunk" else PYMUNK_FIELDS)}
+    if engine == "pymunk":  # the fields as they always were, so that pymunk's beds keep their keys' meaning
+        return {k: v for k, v in asdict(solver).items() if k not in skip}
+    return {"settle_engine": engine, **{k: v for k, v in asdict(solver).items() if k not in skip}}
 
 
 def poured_grains(spec: BedSpec) -> tuple[np.ndarray, np.ndarray, float]:
@@ -101,27 +106,32 @@ def poured_grains(spec: BedSpec) -> tuple[np.ndarray, np.ndarray, float]:
     return diameters, position, math.sqrt(2 * position[:, 1].max() / spec.gravity)
 
 
+def max_speed(state: dict[str, np.ndarray]) -> float:
+    """The fastest grain's speed [m/s] in a read of the grains."""
+    v = state["velocity"]
+    return float(np.sqrt((v**2).sum(axis=1)).max()) if len(v) else 0.0
+
+
 def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
-    """Pour and settle a bed: step until the fastest grain is slower than spec.settle_speed."""
+    """Pour and settle a bed on solver.settle_engine: step until the fastest grain is slower than
+    spec.settle_speed."""
     start = time.perf_counter()
     diameters, position, fall_time = poured_grains(spec)
-    space = make_space(spec, replace(solver, iterations=solver.settle_iterations))
-    bodies = add_grains(space, spec, diameters / 2, position)
-    reader = BodyReader(space, bodies)
+    engine = make_engine(solver.settle_engine, spec, solver, diameters / 2, position, settling=True)
     n_max = int(math.ceil(spec.max_settle_time / solver.dt))
     progress = progress or Progress(None, quiet=True)
     progress.start(f"settling {len(diameters)} grains", total=n_max, unit="step")
     steps, settled = 0, False
     while steps < n_max:
         for _ in range(SETTLE_CHECK_EVERY):
-            space.step(solver.dt)
+            engine.step(solver.dt)
         steps += SETTLE_CHECK_EVERY
         progress.update(SETTLE_CHECK_EVERY)
-        if steps * solver.dt > fall_time and reader.max_speed() < spec.settle_speed:
+        if steps * solver.dt > fall_time and max_speed(engine.read_grains()) < spec.settle_speed:
             settled = True
             break
     progress.close()
-    state = reader.read()
+    state = engine.read_grains()
     bed = Bed(spec=spec, solver=solver, radius=diameters / 2, position=state["position"],
               angle=state["angle"], velocity=state["velocity"],
               angular_velocity=state["angular_velocity"], settle_time=steps * solver.dt,

@@ -1,13 +1,16 @@
-"""Dropping the projectile into a settled bed and recording its trajectory.
+"""Dropping the projectile into a settled bed and recording its trajectory, on either engine.
 
 Each step of :func:`drop`, in order::
 
     v_before = projectile velocity
-    space.step(dt)                       # gravity, contacts, positions
-    J = sum of the projectile's contact impulses over this step
+    engine.step(dt)                      # gravity, contacts, positions
+    J = the projectile's contact impulse over this step
     record t, z, v, a = (v - v_before)/dt, f_contact = J_y/dt   (every record_stride steps)
-    writers whose period divides the step see the space (frames for a GIF, ...)
+    writers whose period divides the step see the engine (frames for a GIF, ...)
     stop if at rest for rest_time, past max_time, or a failure check trips
+
+The loop, the record, the stop rule and the failure checks are written once against
+:class:`bed2d.sim.engine.Engine`; the engine is solver.engine.
 """
 
 from __future__ import annotations
@@ -18,18 +21,16 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pymunk
-import pymunk.batch
 
 from .bed import Bed, settling_fields
 from ..progress import Progress
 from ..record import Run, versions
-from .source import drop_source
 from ..spec import Config
 from ..record.trajectory import Trajectory
+from .engine import Engine, make_engine
+from .source import drop_source
 from .writers import FrameRecorder
-from .world import (PROJECTILE_COLLISION_TYPE, BodyReader, add_grains, add_projectile, batch_buffer, make_space,
-                    projectile_mass)
+from .world import projectile_mass
 
 START_GAP_FRACTION = 0.05
 """The projectile starts at least this fraction of the smallest grain diameter above the surface."""
@@ -50,18 +51,16 @@ class SimulationFailed(RuntimeError):
 
 @dataclass
 class StepState:
-    """What a writer sees: the live space and the time since release [s]."""
+    """What a writer sees: the live engine and the time since release [s]."""
 
-    space: pymunk.Space
-    projectile: pymunk.Body
-    grains: list[pymunk.Body]
+    engine: Engine
     step: int
     time: float
     surface: float
 
 
 class Writer(Protocol):
-    """Sees the space every ``period`` steps; an optional ``start(state)`` runs before the first step."""
+    """Sees the engine every ``period`` steps; an optional ``start(state)`` runs before the first step."""
 
     period: int
 
@@ -84,24 +83,8 @@ def impact_setup(bed: Bed, cfg: Config) -> tuple[float, float, float, float]:
     return x0, surface, surface + gap, speed
 
 
-def sum_projectile_impulses(space: pymunk.Space) -> list[float]:
-    """Make ``space`` add the contact impulses on the projectile into the returned [x, y] on every
-    step; the caller zeroes it before a step."""
-    impulse = [0.0, 0.0]
-
-    def add_impulse(arbiter: pymunk.Arbiter, space, data) -> None:
-        # post_solve sees every contact of the step, also one that ends within it (each_arbiter
-        # after the step can miss those); shapes[0] is the projectile's, total_impulse acts on it.
-        j = arbiter.total_impulse
-        impulse[0] += j.x
-        impulse[1] += j.y
-
-    space.on_collision(PROJECTILE_COLLISION_TYPE, None, post_solve=add_impulse)
-    return impulse
-
-
 def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Progress | None = None) -> Run:
-    """Drop the projectile from cfg.drop.height into ``bed``; returns the recorded run.
+    """Drop the projectile from cfg.drop.height into ``bed`` on solver.engine; returns the recorded run.
 
     A run whose failure checks trip is returned with status "failed: ..." and the
     data recorded until then; nothing is raised.
@@ -111,20 +94,19 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     wall_start = time.perf_counter()
     spec, solver, dspec = cfg.bed, cfg.solver, cfg.drop
     dt = solver.dt
-    space = make_space(spec, solver)
-    grains = add_grains(space, spec, bed.radius, bed.position, bed.angle, bed.velocity, bed.angular_velocity)
+    engine = make_engine(solver.engine, spec, solver, bed.radius, bed.position, bed.angle, bed.velocity,
+                         bed.angular_velocity)
     x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
     radius = cfg.projectile.diameter / 2
-    body = add_projectile(space, spec, cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
+    engine.add_projectile(cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
     mass = projectile_mass(spec, cfg.projectile)
-    checker = FailureCheck(space, grains, body, radius, bed)
-    freezer = FarGrainFreezer(grains, body, dspec.freeze_beyond * cfg.projectile.diameter,
+    checker = FailureCheck(engine, radius, bed)
+    freezer = FarGrainFreezer(engine, dspec.freeze_beyond * cfg.projectile.diameter,
                               dspec.rest_speed) if dspec.freeze_beyond > 0 else None
 
     n_max = int(math.ceil(dspec.max_time / dt))
     stride = dspec.record_stride
     rows = []
-    impulse = sum_projectile_impulses(space)
 
     step_contact = None
     rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
@@ -132,34 +114,33 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     status = "time_limit"
     for writer in writers:
         if hasattr(writer, "start"):
-            writer.start(StepState(space, body, grains, 0, 0.0, surface))
+            writer.start(StepState(engine, 0, 0.0, surface))
     progress = progress or Progress(quiet=True)
     progress.start(f"drop h={dspec.height:g} m", total=n_max, unit="step")
     n = 0
     for n in range(1, n_max + 1):
-        v_before = body.velocity.y
-        impulse[0] = impulse[1] = 0.0
-        space.step(dt)
-        if step_contact is None and (impulse[0] or impulse[1]):
+        v_before = engine.projectile_state()[3]
+        engine.step(dt)
+        if step_contact is None and engine.projectile_touched():
             step_contact = n
-        pos, vel = body.position, body.velocity
+        x, y, vx, vy = engine.projectile_state()
         if n % stride == 0:
-            rows.append((n * dt, pos.y - radius - surface, vel.y, (vel.y - v_before) / dt,
-                         impulse[1] / dt, pos.x - spec.width / 2))
+            jy = engine.projectile_impulse()[1]
+            rows.append((n * dt, y - radius - surface, vy, (vy - v_before) / dt, jy / dt, x - spec.width / 2))
         state = None
         for writer in writers:
             if n % writer.period == 0:
-                state = state or StepState(space, body, grains, n, n * dt, surface)
+                state = state or StepState(engine, n, n * dt, surface)
                 writer(state)
         reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
         if freezer is not None and n % CHECK_EVERY == 0 and not reason:
-            freezer.update(checker.last_state, depth=surface - (pos.y - radius))
+            freezer.update(checker.last_state, depth=surface - (y - radius))
             most_frozen = max(most_frozen, freezer.n_frozen)
         if reason:
             status = f"failed: {reason}"
             break
         if step_contact is not None:
-            rest_steps = rest_steps + 1 if vel.length < dspec.rest_speed else 0
+            rest_steps = rest_steps + 1 if math.sqrt(vx**2 + vy**2) < dspec.rest_speed else 0
             if rest_steps >= rest_needed:
                 status = "ok"
                 break
@@ -175,36 +156,32 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       status=status, gravity=spec.gravity)
     wall = time.perf_counter() - wall_start
     return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
-               iterations=space.iterations, frozen_grains=most_frozen,
+               iterations=engine.iterations, frozen_grains=most_frozen,
                versions={**versions(), "simulator_source": drop_source()})
 
 
 class FailureCheck:
     """Detects lost grains, a projectile through the floor or a wall, deep overlaps and non-finite state."""
 
-    def __init__(self, space: pymunk.Space, grains: list[pymunk.Body], projectile: pymunk.Body,
-                 radius: float, bed: Bed):
-        self.reader = BodyReader(space, grains)
-        self.arbiter_buffer = batch_buffer()
+    def __init__(self, engine: Engine, radius: float, bed: Bed):
+        self.engine = engine
         self.last_state: dict[str, np.ndarray] | None = None
-        self.space = space
-        self.projectile_body = projectile
         self.width = bed.spec.width
         self.d_min = bed.spec.min_grain_diameter
         self.radius = radius
 
     def projectile(self, step: int) -> str | None:
-        p = self.projectile_body.position
-        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+        x, y, _, _ = self.engine.projectile_state()
+        if not (math.isfinite(x) and math.isfinite(y)):
             return f"projectile position not finite at step {step}"
-        if p.y < self.radius - MAX_OVERLAP_FRACTION * self.d_min:
+        if y < self.radius - MAX_OVERLAP_FRACTION * self.d_min:
             return f"projectile passed through the floor at step {step}"
-        if not (self.radius - self.d_min < p.x < self.width - self.radius + self.d_min):
+        if not (self.radius - self.d_min < x < self.width - self.radius + self.d_min):
             return f"projectile passed through a side wall at step {step}"
         return None
 
     def grains(self, step: int) -> str | None:
-        self.last_state = self.reader.read()  # kept for whoever else needs the grains this step
+        self.last_state = self.engine.read_grains()  # kept for whoever else needs the grains this step
         pos = self.last_state["position"]
         if not np.isfinite(pos).all():
             return f"grain position not finite at step {step}"
@@ -212,7 +189,7 @@ class FailureCheck:
         lost = (x < -self.d_min) | (x > self.width + self.d_min) | (y < -self.d_min)
         if lost.any():
             return f"{int(lost.sum())} grain(s) left the container at step {step}"
-        deepest = max_overlap(self.space, self.arbiter_buffer)
+        deepest = self.engine.max_overlap()
         if deepest > MAX_OVERLAP_FRACTION * self.d_min:
             return (f"contact overlap {deepest:.3g} m exceeds {MAX_OVERLAP_FRACTION} of the smallest "
                     f"grain diameter at step {step}")
@@ -228,28 +205,20 @@ class FarGrainFreezer:
     live as it goes down.
     """
 
-    def __init__(self, grains: list[pymunk.Body], projectile: pymunk.Body, reach: float, slow: float):
-        self.grains, self.projectile, self.reach, self.slow = grains, projectile, reach, slow
-        self.mass = [b.mass for b in grains]
-        self.moment = [b.moment for b in grains]
-        self.frozen = np.zeros(len(grains), dtype=bool)
+    def __init__(self, engine: Engine, reach: float, slow: float):
+        self.engine, self.reach, self.slow = engine, reach, slow
+        self.frozen = np.zeros(len(engine.read_grains()["position"]), dtype=bool)
 
     def update(self, state: dict[str, np.ndarray], depth: float) -> None:
-        """state: the grains' positions and velocities (a BodyReader read of this step)."""
-        p = self.projectile.position
-        dist = np.hypot(state["position"][:, 0] - p.x, state["position"][:, 1] - p.y)
+        """state: the grains' positions and velocities (a read of this step)."""
+        px, py, _, _ = self.engine.projectile_state()
+        dist = np.hypot(state["position"][:, 0] - px, state["position"][:, 1] - py)
         far = dist > self.reach + max(0.0, depth)
         slow = np.hypot(state["velocity"][:, 0], state["velocity"][:, 1]) < self.slow
         freeze = far & slow & ~self.frozen
         thaw = ~far & self.frozen
-        for i in np.nonzero(freeze)[0]:
-            b = self.grains[i]
-            b.body_type = pymunk.Body.KINEMATIC
-            b.velocity, b.angular_velocity = (0.0, 0.0), 0.0
-        for i in np.nonzero(thaw)[0]:
-            b = self.grains[i]
-            b.body_type = pymunk.Body.DYNAMIC  # a kinematic body has no mass: give it back
-            b.mass, b.moment = self.mass[i], self.moment[i]
+        self.engine.freeze(np.nonzero(freeze)[0])
+        self.engine.thaw(np.nonzero(thaw)[0])
         self.frozen = (self.frozen | freeze) & ~thaw
 
     @property
@@ -257,20 +226,10 @@ class FarGrainFreezer:
         return int(self.frozen.sum())
 
 
-def max_overlap(space: pymunk.Space, buf: pymunk.batch.Buffer | None = None) -> float:
-    """Deepest penetration [m] among all contacts of the space (one batch call; ``buf`` is reused)."""
-    fields = pymunk.batch.ArbiterFields.DISTANCE_1 | pymunk.batch.ArbiterFields.DISTANCE_2
-    if buf is None:
-        buf = batch_buffer()
-    buf.clear()
-    pymunk.batch.get_space_arbiters(space, fields, buf)
-    dist = np.frombuffer(buf.float_buf(), dtype=np.float64)
-    return float(max(0.0, -dist.min())) if len(dist) else 0.0
-
-
 def record_frames(bed, cfg, interval: float, progress=None):
     """Drop with a frame recorder attached; returns (run, frames)."""
-    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * cfg.bed.gravity * cfg.drop.height))
+    recorder = FrameRecorder(interval, cfg.solver.dt, bed, math.sqrt(2 * cfg.bed.gravity * cfg.drop.height),
+                             cfg.projectile)
     run = drop(bed, cfg, writers=[recorder], progress=progress)
     # frames hold time since release; the record's first row is one stride after release
     recorder.frames.t_contact = cfg.solver.dt * cfg.drop.record_stride - float(run.trajectory.t[0])

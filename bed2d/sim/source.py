@@ -12,7 +12,7 @@ from functools import cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent
-BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py")
+BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py", "sim/engine.py", "sim/engines/pymunk_engine.py")
 """What a settled bed depends on beyond its spec: the world, the pour and the settling. (bed2d/spec.py is
 not here: what it decides reaches a bed or a drop only through the spec's values, which the keys hold.)"""
 DROP_MODULES = BED_MODULES + ("sim/drop.py", "record/trajectory.py")

@@ -121,6 +121,22 @@ PROJECTILE_COLLISION_TYPE = 1
 """Collision type of the projectile's shape, to collect its contact impulses in a post-solve callback."""
 
 
+def sum_projectile_impulses(space: pymunk.Space) -> list[float]:
+    """Make ``space`` add the contact impulses on the projectile into the returned [x, y] on every
+    step; the caller zeroes it before a step."""
+    impulse = [0.0, 0.0]
+
+    def add_impulse(arbiter: pymunk.Arbiter, space, data) -> None:
+        # post_solve sees every contact of the step, also one that ends within it (each_arbiter
+        # after the step can miss those); shapes[0] is the projectile's, total_impulse acts on it.
+        j = arbiter.total_impulse
+        impulse[0] += j.x
+        impulse[1] += j.y
+
+    space.on_collision(PROJECTILE_COLLISION_TYPE, None, post_solve=add_impulse)
+    return impulse
+
+
 def projectile_mass(bed: BedSpec, projectile: ProjectileSpec) -> float:
     """Mass of the projectile disk [kg]."""
     return projectile.density * bed.thickness * math.pi * (projectile.diameter / 2) ** 2
