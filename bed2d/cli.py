@@ -227,6 +227,7 @@ def _check_execution(args, configs) -> None:
     if args.workers is not None and args.scheduler:
         raise UsageError("--workers and --scheduler: give one (a Dask cluster has its own workers)")
     for cfg in {(c.bed, c.solver): c for c in configs}.values():
+        check_engines(cfg)
         check_bed_size(cfg, args.force)
 
 
@@ -346,8 +347,16 @@ def check_bed_size(cfg: Config, force: bool) -> None:
         warnings.warn(msg)
 
 
+def check_engines(cfg: Config) -> None:
+    """One line, before anything runs, when an engine the configuration needs is not installed."""
+    import importlib.util
+    if "box2d" in (cfg.solver.engine, cfg.solver.settle_engine) and importlib.util.find_spec("pyb2d3") is None:
+        raise UsageError("solver.engine = 'box2d': pyb2d3 is not installed (pip install 'bed2d[box2d]')")
+
+
 def _bed(args, cfg: Config):
     from .sim.cache import get_bed
+    check_engines(cfg)
     check_bed_size(cfg, args.force)
     return get_bed(cfg.bed, cfg.solver, cache_dir=args.cache_dir, use_cache=not args.no_cache,
                    progress=_progress(args))

@@ -109,8 +109,8 @@ def test_removed_floor_is_reported(tiny_bed, tiny, monkeypatch):
     import bed2d.sim.world as world
     real = world.make_space
 
-    def without_floor(bed, solver):
-        space = real(bed, solver)
+    def without_floor(bed, solver, iterations=None):
+        space = real(bed, solver, iterations)
         floor = min(space.static_body.shapes, key=lambda s: s.a.y + s.b.y)
         space.remove(floor)
         return space

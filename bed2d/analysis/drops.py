@@ -117,6 +117,10 @@ def drop_data(run, acceleration: str = "kinematic") -> DropData:
     """DropData from a :class:`bed2d.record.Run` (its trajectory and summary)."""
     traj, s = run.trajectory, run.summary
     if acceleration == "contact":
+        if not np.isfinite(traj.f_contact).any():
+            raise AnalysisError(f"analysis.acceleration = 'contact': the drop h={traj.height:g} seed="
+                                f"{run.config.bed.seed} has no contact force recorded (solver.engine = "
+                                f"{run.config.solver.engine!r} reports none); use 'kinematic'")
         a = traj.f_contact / traj.mass - traj.gravity
         a_smooth = smooth(a, traj.dt, traj.smoothing_time)
     else:

@@ -90,7 +90,9 @@ def settling_fields(solver: SolverSpec) -> dict:
     settings, but not the drop phase's (``iterations``; the drop's engine), so drops with any iteration
     count, or on either engine, share one bed."""
     engine = solver.settle_engine
-    skip = {"iterations", "engine", "bed_engine", *(BOX2D_FIELDS if engine == "pymunk" else PYMUNK_FIELDS)}
+    # Box2D's threads change nothing (the same trajectory on 1 and 2, tests/test_engines.py)
+    skip = {"iterations", "engine", "bed_engine", "threads",
+            *(BOX2D_FIELDS if engine == "pymunk" else PYMUNK_FIELDS)}
     if engine == "pymunk":  # the fields as they always were, so that pymunk's beds keep their keys' meaning
         return {k: v for k, v in asdict(solver).items() if k not in skip}
     return {"settle_engine": engine, **{k: v for k, v in asdict(solver).items() if k not in skip}}

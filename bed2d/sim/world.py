@@ -49,11 +49,12 @@ def partner_friction(bed: BedSpec, mu_with_grain: float) -> float:
     return mu_with_grain / math.sqrt(bed.friction)
 
 
-def make_space(bed: BedSpec, solver: SolverSpec) -> pymunk.Space:
-    """An empty space with gravity, solver settings and the container (floor y=0, walls x=0, x=width)."""
+def make_space(bed: BedSpec, solver: SolverSpec, iterations: int | None = None) -> pymunk.Space:
+    """An empty space with gravity, solver settings and the container (floor y=0, walls x=0, x=width);
+    ``iterations`` per step, else the drop's (solver.iterations, 'auto' resolved for this bed)."""
     space = pymunk.Space()
     space.gravity = (0.0, -bed.gravity)
-    space.iterations = drop_solver_iterations(solver, bed)  # 'auto': the rule for this bed
+    space.iterations = drop_solver_iterations(solver, bed) if iterations is None else iterations
     space.collision_slop = solver.collision_slop * bed.grain_diameter
     space.collision_bias = math.exp(-1.0 / solver.overlap_relaxation_time)
     if solver.broadphase == "hash":

@@ -6,8 +6,6 @@ the grains' bodies and the projectile's contact impulses, summed by a post-solve
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pymunk
 
@@ -21,10 +19,8 @@ class PymunkEngine:
 
     def __init__(self, bed: BedSpec, solver: SolverSpec, radius, position, angle, velocity, angular_velocity,
                  settling: bool = False):
-        if settling:
-            solver = replace(solver, iterations=solver.settle_iterations)
         # looked up on the module, so that a test may build another world
-        self.space = world.make_space(bed, solver)
+        self.space = world.make_space(bed, solver, solver.settle_iterations if settling else None)
         self.grains = add_grains(self.space, bed, radius, position, angle, velocity, angular_velocity)
         self.reader = BodyReader(self.space, self.grains)
         self.iterations = self.space.iterations
