@@ -12,6 +12,8 @@
     python benchmarks/bench.py --memory        # peak RSS of settling and of a drop at about 1k, 4k, 16k, 64k grains;
                                                # RSS over a 100-drop sweep in one worker
     python benchmarks/bench.py --store         # the sweep store's cost per drop at 1k-10k drops (synthetic runs)
+    python benchmarks/bench.py --engines       # Box2D against pymunk: a default drop on 1 and 2 threads (interleaved),
+                                               # step cost at about 1k-64k grains, peak RSS of a default drop
 
 Writes benchmarks/results/bench.json and prints a table.
 """
@@ -423,6 +425,50 @@ def wide_freeze_lever(cfg, factor: float = 2.0, reaches=(3.0, FREEZE_REACH)) -> 
                        for reach in reaches]}
 
 
+ENGINE_FACTORS = (0.21, 0.84, 3.4, 13.4)
+"""Widths of the engines' step-cost beds, in default boxes: about 1k, 4k, 16k and 64k grains."""
+
+
+def engine_step_cost(bed, cfg, factors=ENGINE_FACTORS, steps: int = 300) -> dict:
+    """ms per step of the first ``steps`` steps of a drop (h = 0.2 m) on the default bed tiled or cut to
+    about 1k-64k grains, pymunk (its iteration rule) and Box2D on the same beds, with fitted N^x."""
+    rows = []
+    for f in factors:
+        b = tiled_bed(bed, f)
+        row = {"grains": b.n_grains}
+        for engine in ("pymunk", "box2d"):
+            c = cfg.replace(bed={"width": b.spec.width}, drop={"max_time": steps * cfg.solver.dt})
+            if engine == "box2d":
+                c = c.replace(solver={"engine": "box2d", "bed_engine": "pymunk"})
+            run = drop(replace(b, spec=c.bed, solver=c.solver), c)
+            row[f"{engine}_ms_per_step"] = 1e3 * run.wall_time / run.steps
+        rows.append(row)
+    n = np.log([r["grains"] for r in rows])
+    fit = lambda key: float(np.polyfit(n, np.log([r[key] for r in rows]), 1)[0])
+    return {"rows": rows, "pymunk_exponent": fit("pymunk_ms_per_step"), "box2d_exponent": fit("box2d_ms_per_step"),
+            "note": f"{steps} steps of a drop from h = 0.2 m; beds: the settled default bed tiled side by side"}
+
+
+def drop_peak_rss(engine: str) -> float:
+    """Peak RSS [MB] of `bed2d drop --height 0.2` on the default bed (cached) on ``engine``, CLI imports included."""
+    with tempfile.TemporaryDirectory() as d:
+        proc = subprocess.run(["/usr/bin/time", "-f", "%M", sys.executable, "-m", "bed2d", "drop", "--height", "0.2",
+                               "--set", f"solver.engine={engine}", "--set", "solver.bed_engine=pymunk",
+                               "--out", d, "--quiet"], capture_output=True, text=True, check=True)
+        return int(proc.stderr.strip().splitlines()[-1]) / 1024
+
+
+def engines(bed, cfg) -> dict:
+    """Box2D against pymunk on the default bed: the wall time of a drop (interleaved, 3 heights), Box2D's
+    own pool of 2 threads against 1, the step cost against grains, peak RSS."""
+    fast = cfg.replace(solver={"engine": "box2d", "bed_engine": "pymunk"})
+    return {"box2d_over_pymunk": interleaved_speedup(cfg, fast),
+            "box2d_2_threads_over_1": interleaved_speedup(fast, fast.replace(solver={"threads": 2})),
+            "step_cost": engine_step_cost(bed, cfg),
+            "peak_rss_mb": {e: drop_peak_rss(e) for e in ("pymunk", "box2d")},
+            "box2d": {"substeps": fast.solver.substeps, "contact_hertz": fast.solver.contact_hertz_for()}}
+
+
 STORE_SIZES = (1000, 2500, 10000)
 
 
@@ -469,9 +515,10 @@ def main() -> None:
     ap.add_argument("--threads", action="store_true", help="pymunk's threaded solver: speed-up, determinism (2 minutes)")
     ap.add_argument("--memory", action="store_true", help="peak RSS at 1k-64k grains, a 100-drop sweep (about 20 minutes)")
     ap.add_argument("--store", action="store_true", help="the sweep store's cost per drop at 1k-10k drops (about 2 minutes)")
+    ap.add_argument("--engines", action="store_true", help="Box2D against pymunk: speed, threads, step cost, RSS (about 15 minutes)")
     ap.add_argument("--only", action="store_true", help="skip the default drop and frame benchmarks")
     args = ap.parse_args()
-    physics = ("scaling", "sweep", "levers", "solver", "wide", "threads", "memory", "reproduce")
+    physics = ("scaling", "sweep", "levers", "solver", "wide", "threads", "memory", "reproduce", "engines")
     if args.only and not any(getattr(args, k) for k in physics):  # the store alone needs no bed
         out = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}",
                "store": store_scaling()}
@@ -506,6 +553,8 @@ def main() -> None:
         out["memory"] = memory()
     if args.store:
         out["store"] = store_scaling()
+    if args.engines:
+        out["engines"] = engines(bed, cfg)
     if args.reproduce:
         out["reproduce_fresh"] = reproduce_time(fresh=True)
         out["reproduce_cached"] = reproduce_time(fresh=False)

@@ -127,3 +127,11 @@ def test_the_store_benchmark_stores_and_lists_every_drop(bench):
     assert [r["drops"] for r in result["rows"]] == [20, 40]
     assert all(r["store_ms_per_drop"] > 0 and r["load_ms_per_drop"] > 0 for r in result["rows"])
     assert math.isfinite(result["total_time_exponent"])
+
+
+def test_the_engines_step_cost_runs_both_engines_on_the_same_beds(bench, tiny, tiny_bed):
+    result = bench.engine_step_cost(tiny_bed, tiny, factors=(1.0, 2.0), steps=10)
+    assert 0 < result["rows"][0]["grains"] <= tiny_bed.n_grains < result["rows"][1]["grains"]
+    for row in result["rows"]:
+        assert row["pymunk_ms_per_step"] > 0 and row["box2d_ms_per_step"] > 0
+    assert math.isfinite(result["pymunk_exponent"]) and math.isfinite(result["box2d_exponent"])
