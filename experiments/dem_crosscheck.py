@@ -25,7 +25,7 @@ import math
 import sys
 from pathlib import Path
 
-from dem.soft_sphere import (DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftModel, engine_folder, lammps_binary,
+from dem.soft_sphere import (BOX2D, DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftModel, engine_folder, lammps_binary,
                              run_crosscheck)
 from dem.tables import write_tables
 
@@ -67,7 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--ranks", type=int, default=1,
                     help="MPI ranks of each LAMMPS run (the DEM's digits depend on it: 1 by default, so that "
                          "the plain command gives the same numbers on any machine)")
-    ap.add_argument("--engines", nargs="+", choices=("bed2d", ENGINE), default=["bed2d", ENGINE])
+    ap.add_argument("--engines", nargs="+", choices=("bed2d", ENGINE, BOX2D), default=["bed2d", ENGINE],
+                    help="bed2d (pymunk), lammps, and box2d (bed2d on Box2D, into pymunk's beds)")
     args = ap.parse_args(argv)
     if args.quick:
         args.seeds, args.speeds = args.seeds[:1], args.speeds[:1]

@@ -124,6 +124,10 @@ def test_a_short_crosscheck_runs_end_to_end_and_repeats_itself(tmp_path, cache_d
     stdout, rows = _crosscheck(tmp_path / "a", env, "--set", "bed.friction=0.3", "--set", "bed.wall_friction=0.3")
     assert "2 drops to run" in stdout  # another configuration: computed, not read from the first's folders
     assert len(rows) == 2 and [r["final_depth"] for r in rows] != [r["final_depth"] for r in tables[0]]
+    stdout, rows = _crosscheck(tmp_path / "b", env, "--engines", "bed2d", "box2d")
+    assert "1 drops to run" in stdout and [r["engine"] for r in rows] == ["bed2d", "box2d", "lammps"]
+    depth = {r["engine"]: float(r["final_depth"]) for r in rows}
+    assert depth["box2d"] == pytest.approx(depth["bed2d"], rel=0.25)  # Box2D on bed2d's very bed
 
 
 def test_the_dem_pour_starts_from_bed2d_pour_of_the_same_grains(cache_dir):

@@ -48,6 +48,8 @@ from bed2d.sim.world import projectile_mass
 from bed2d.spec import Config, ConfigError
 
 ENGINE = "lammps"
+BOX2D = "box2d"
+"""bed2d on Box2D (solver.engine = 'box2d') dropping into bed2d's pymunk beds: the third engine of the table."""
 KT_OVER_KN = 2 / 7
 """kt / kn of the tangential spring (the usual choice for spheres, kept for disks)."""
 STEPS_PER_CONTACT = 30
@@ -372,10 +374,15 @@ def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: 
     return out
 
 
+def box2d_config(cfg: Config) -> Config:
+    """cfg's drops on Box2D, into the beds pymunk settles for cfg."""
+    return cfg.replace(solver={"engine": "box2d", "bed_engine": cfg.solver.settle_engine})
+
+
 def drop_bed2d(cfg: Config, out: Path) -> Path:
     bed, _ = bed2d.get_bed(cfg.bed, cfg.solver)
     run = bed2d.drop(bed, cfg)
-    run.bed_stats.update(engine="bed2d", coordination=coordination(bed))
+    run.bed_stats.update(engine=f"bed2d ({cfg.solver.engine})", coordination=coordination(bed))
     return run.save(out)
 
 
@@ -429,7 +436,7 @@ def dem_folder(base: Config, model: SoftModel, label: str, preparation: str, ran
 def folder_label(name: str) -> str | None:
     """The engine label of a run folder named by :func:`bed2d_folder` or :func:`dem_folder` (None otherwise)."""
     label, dash, key = name.rpartition("-")
-    if not dash or len(key) != 12 or not (label == "bed2d" or label.startswith(ENGINE)):
+    if not dash or len(key) != 12 or not (label in ("bed2d", BOX2D) or label.startswith(ENGINE)):
         return None
     return label
 
@@ -437,7 +444,7 @@ def folder_label(name: str) -> str | None:
 def task(kind: str, cfg: Config, model: SoftModel | None, bed_folder: Path | None, out: Path, ranks: int) -> str:
     """One drop (run in a worker process); returns a line for the log."""
     start = time.perf_counter()
-    if kind == "bed2d":
+    if kind in ("bed2d", BOX2D):
         drop_bed2d(cfg, out)
     else:
         drop_dem(cfg, model, bed_folder, out, ranks)
@@ -470,7 +477,8 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
     configuration or soft model into the same ``out`` is computed in folders of its own. The DEM beds
     are settled first (one per seed, in parallel), then the drops run, each saved as it ends.
     """
-    folders = {"bed2d": bed2d_folder(base), ENGINE: dem_folder(base, model, dem, preparation, ranks)}
+    folders = {"bed2d": bed2d_folder(base), ENGINE: dem_folder(base, model, dem, preparation, ranks),
+               BOX2D: f"{BOX2D}-{setup_key(box2d_config(base))}"}
     todo = []
     for seed in seeds:
         for speed in speeds:
@@ -478,7 +486,8 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
             for engine in engines:
                 folder = out / folders[engine] / f"seed-{seed}" / speed_label(speed)
                 if not (folder / "run.json").exists():
-                    todo.append((engine, cfg, model, out / folders[ENGINE] / f"seed-{seed}" / "bed", folder, ranks))
+                    todo.append((engine, box2d_config(cfg) if engine == BOX2D else cfg, model,
+                                 out / folders[ENGINE] / f"seed-{seed}" / "bed", folder, ranks))
     failures = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for seed in sorted({job[1].bed.seed for job in todo}):

@@ -13,10 +13,11 @@ from bed2d.analysis.resampling import standard_error
 from bed2d.record import Run, atomic_write, load_runs
 from bed2d.spec import Config
 
-from .soft_sphere import ENGINE, folder_label
+from .soft_sphere import BOX2D, ENGINE, box2d_config, folder_label
 
 TABLE_COLUMNS = ("engine", "seed", "impact_speed", "status", "final_depth", "stop_time", "peak_decel", "wall_time")
 BED_COLUMNS = ("engine", "seed", "n_grains", "area_fraction", "coordination", "settle_time")
+LINES = {"bed2d": "-", ENGINE: "--", BOX2D: ":"}
 
 
 def engine_runs(out: Path, base: Config) -> dict[str, list[Run]]:
@@ -31,7 +32,8 @@ def engine_runs(out: Path, base: Config) -> dict[str, list[Run]]:
             runs = load_runs(folder)
         except FileNotFoundError:
             continue
-        if runs and experiment_of(runs[0].config) == experiment_of(base):
+        mine = box2d_config(base) if label == BOX2D else base
+        if runs and experiment_of(runs[0].config) == experiment_of(mine):
             found.setdefault(label, []).extend(runs)
     return found
 
@@ -181,16 +183,16 @@ def figure(found: dict[str, list[Run]], path: Path) -> None:
                         capsize=3, label=engine)
             ax.set_xlabel("v0 / sqrt(g D_b)")
             ax.set_ylabel(label)
-        if engine not in ("bed2d", ENGINE):
-            continue  # z(t) of the two default engines only: variants would hide them
+        if engine not in ("bed2d", ENGINE, BOX2D):
+            continue  # z(t) of the three engines' defaults only: variants would hide them
         ax = axes[1, 1]
         for j, v in enumerate(speeds):
             sel = [r.trajectory for r in runs if same_speed(r.summary.impact_speed, v)]
             t = np.linspace(0, max(tr.t[-1] for tr in sel), 400)
             z = np.mean([np.interp(t, tr.t, tr.z, left=0.0) for tr in sel], axis=0)
-            ax.plot(t / tc, z / d, color=f"C{j}", ls="-" if engine == "bed2d" else "--",
+            ax.plot(t / tc, z / d, color=f"C{j}", ls=LINES[engine],
                     label=(f"{v / vc:.0f} V_c" if engine == "bed2d" else None))
-        ax.plot([], [], "k-" if engine == "bed2d" else "k--", label=engine)
+        ax.plot([], [], "k" + LINES[engine], label=engine)
         ax.set_xlabel("t / sqrt(D_b/g)")
         ax.set_ylabel("z / D_b (mean over beds)")
     for ax in axes.flat:
