@@ -140,3 +140,26 @@ def test_box2d_stays_optional(tmp_path, tiny):
                           capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1
     assert "pyb2d3 is not installed (pip install 'bed2d[box2d]')" in proc.stderr
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_every_pair_of_shapes_mixes_to_its_configured_friction(engine):
+    """pymunk multiplies the two shapes' values, Box2D takes their geometric mean: each engine's shapes
+    carry what makes grain-grain, grain-wall and grain-projectile act with the configured coefficients."""
+    cfg = on(engine, quick_config().replace(bed={"friction": 0.6, "wall_friction": 0.3},
+                                            projectile={"friction": 0.9}))
+    world = make_engine(engine, cfg.bed, cfg.solver, np.array([0.002]), np.array([[0.03, 0.01]]))
+    world.add_projectile(cfg.projectile, (0.03, 0.03), (0.0, 0.0))
+    if engine == "pymunk":
+        mix = lambda a, b: a * b  # noqa: E731
+        grain, proj = world.grains[0].shapes, world.body.shapes
+        wall = world.space.static_body.shapes
+    else:
+        mix = lambda a, b: math.sqrt(a * b)  # noqa: E731
+        grain, proj = world._grains[0].shapes, world.body.shapes
+        wall = None  # Box2D's static shapes are not reachable through pyb2d3; the floor test measures them
+    (g,), (p,) = grain, proj
+    assert mix(g.friction, g.friction) == pytest.approx(0.6, rel=1e-6)
+    assert mix(g.friction, p.friction) == pytest.approx(0.9, rel=1e-6)
+    if wall:
+        assert all(mix(g.friction, w.friction) == pytest.approx(0.3) for w in wall)

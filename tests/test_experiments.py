@@ -51,6 +51,9 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     assert float(rows["reference"]["final_depth_change"]) == 0.0
     assert float(rows["reference"]["drop_wall_time_ratio"]) == 1.0
     assert "stop time change" in proc.stdout
+    drops = list(csv.DictReader((tmp_path / "out" / "drop_solver_drops.csv").open()))
+    assert {d["arm"] for d in drops} == {"reference", "freeze_beyond_5", "rest_time_0.01"} and len(drops) == 18
+    assert {d["engine"] for d in drops} == {"pymunk"} and all(float(d["final_depth"]) > 0 for d in drops)
     # the entry transient of the same drops, arm against reference, pair by pair
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "entry_transient.py"), str(tmp_path / "out"),
                            "--arms", "freeze_beyond_5"], capture_output=True, text=True, timeout=120)

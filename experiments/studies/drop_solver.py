@@ -20,7 +20,9 @@ are fitted on all drops of an arm, with errors from resampling whole
 realizations (the same ones in every arm), the drift's 95 % interval from those
 errors (Fieller), and a chi^2 of the per-depth values about one value.
 
-Writes ``drop_solver_depths_<depths>.csv`` and ``.md`` in --out; finished drops
+Writes ``drop_solver_depths_<depths>.csv`` and ``.md`` in --out, and every drop in
+``drop_solver_drops.csv`` (arm, engine, seed, impact_speed, status, final_depth, stop_time,
+wall_time; SI units); finished drops
 are kept, so a second run only adds what is missing (and a run with other
 --depths only analyses again). Cost per drop, measured at 15 iterations
 (4.3 s): 1.8x at 30 iterations, 2.7x at 60 (the default), 5.2x at 120, 3.7x at
@@ -165,6 +167,31 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
     return "\n".join(lines) + "\n"
 
 
+DROP_COLUMNS = ("arm", "engine", "seed", "impact_speed", "status", "final_depth", "stop_time", "wall_time")
+
+
+def write_drops(out: Path, arms: list[str], configs) -> Path:
+    """drop_solver_drops.csv: every drop of every arm (SI units), the arms' drops of this call's
+    configurations only (the sweep stores' listings)."""
+    from bed2d.record import load_runs
+    wanted = {(c.bed.seed, round(c.drop.height, 12)) for c in configs}
+    rows = []
+    for arm in arms:
+        for run in load_runs(out / arm):
+            if (run.config.bed.seed, round(run.config.drop.height, 12)) in wanted:
+                s = run.summary
+                rows.append({"arm": arm, "engine": run.config.solver.engine, "seed": run.config.bed.seed,
+                             "impact_speed": s.impact_speed, "status": run.status, "final_depth": s.final_depth,
+                             "stop_time": s.stop_time, "wall_time": run.wall_time})
+    rows.sort(key=lambda r: (arms.index(r["arm"]), r["seed"], r["impact_speed"]))
+    path = out / "drop_solver_drops.csv"
+    with atomic_write(path) as fh:
+        w = csv.DictWriter(fh, fieldnames=DROP_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        w.writerows({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("experiments/output/drop_solver"))
@@ -202,6 +229,7 @@ def main() -> None:
         w = csv.DictWriter(fh, fieldnames=list(flat[0]))
         w.writeheader()
         w.writerows(flat)
+    write_drops(args.out, ["reference", *[r["arm"] for r in rows[1:]]], spec.configs(base))
     text = to_markdown(rows, ref.options.depths_in_diameters, args.seeds)
     with atomic_write(args.out / f"drop_solver_depths_{tag}.md") as fh:
         fh.write(text)
