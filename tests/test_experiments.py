@@ -103,3 +103,53 @@ def test_entry_transient_pairs_each_impact_point_and_errs_over_beds():
     assert study.verdict(0.2, 0.02) == "moves"
     assert study.verdict(0.01, 0.2) == "not resolved"  # a large error never reads as converged
     assert study.verdict(0.01, float("nan")) == "not resolved"
+
+
+@pytest.mark.slow
+def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(tmp_path, cache_dir):
+    import csv
+    import tomli_w
+    from bed2d.spec import quick_config
+    config = tmp_path / "quick.toml"
+    config.write_text(tomli_w.dumps(quick_config().to_dict()))
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
+                           "--out", str(out), "--seeds", "1", "2", "3", "--heights", "4", "--arms", "box2d",
+                           "--depths", "0.25", "0.5"], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    drops = list(csv.DictReader((out / "drop_solver_drops.csv").open()))
+    # a DEM table whose bed2d rows are the reference's drops and whose LAMMPS goes 10 % deeper
+    dem = tmp_path / "dem.csv"
+    with dem.open("w") as fh:
+        w = csv.writer(fh)
+        w.writerow(["engine", "seed", "impact_speed", "final_depth", "stop_time", "peak_decel", "wall_time"])
+        for d in (d for d in drops if d["arm"] == "reference"):
+            for engine, scale in (("bed2d", 1.0), ("lammps", 1.1)):
+                w.writerow([engine, d["seed"], d["impact_speed"], float(d["final_depth"]) * scale, d["stop_time"], 1, 1])
+    table = tmp_path / "engines.csv"
+    table.write_text("engine,arm,configuration,seed,impact_speed,final_depth,stop_time,wall_time\n"
+                     "pymunk,reference,other,1,0.5,0.01,0.1,10\n")
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+                           "--dem", str(dem), "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "drops found in the reference: 12" in proc.stdout  # 3 beds x 4 speeds, checked against the DEM table
+    reference = proc.stdout.split("## reference")[1].split("## box2d")[0]
+    lines = [ln for ln in reference.splitlines() if ln.startswith("| ") and "v0/V_c" not in ln]
+    assert len(lines) == 4
+    for ln in lines[1:]:  # pymunk against itself: ratio 1; LAMMPS 10 % deeper (to the CSV's 6 digits)
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        assert cells[3] == "1.000 +- 0.000" and cells[6].startswith("1.100 +- 0.000"), ln
+    assert "paper_entry" not in proc.stdout and "F0/(m g)" in proc.stdout
+    rows = list(csv.DictReader(table.open()))
+    assert [r["configuration"] for r in rows].count("other") == 1  # other configurations' rows are kept
+    quick = [r for r in rows if r["configuration"] == "quick"]
+    assert len(quick) == 24 and {r["engine"] for r in quick} == {"pymunk", "box2d"}
+    again = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+                            "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and len(list(csv.DictReader(table.open()))) == 25  # replaced, not appended
+    bad = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+                          "--arms", "box2d_hertz_10k"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--arms: no drops of box2d_hertz_10k" in bad.stderr

@@ -3,6 +3,7 @@ the depth drift, the final depth and the stop time.
 
     python experiments/studies/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
                                       [--arms iterations_120 dt_5e-5 ...] [--depths 0.5 0.75 1 1.25]
+                                      [--config FILE.toml] [--set section.field=value ...]
 
 The convergence study and the ensembles change a solver setting for the whole
 run, so each arm settles beds of its own and bed noise enters every
@@ -196,6 +197,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("experiments/output/drop_solver"))
     ap.add_argument("--config", help="TOML configuration (default: the embedded one)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
+                    help="override one field of the configuration, e.g. --set bed.friction=0.3 (repeatable)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(17, 33)))
     ap.add_argument("--heights", type=int, default=8)
     ap.add_argument("--arms", nargs="+", default=["iterations_15", "iterations_30", "iterations_120", "dt_5e-5"],
@@ -207,7 +210,7 @@ def main() -> None:
     if len(args.seeds) < 3:
         ap.error(f"--seeds: need at least 3 realizations for standard errors, got {len(args.seeds)}")
     try:  # bad input: one line, before any drop is run
-        base = load_config(args.config)
+        base = load_config(args.config, args.overrides)
         spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
         if args.depths:
             AnalysisOptions(depths_in_diameters=tuple(args.depths))
