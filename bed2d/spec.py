@@ -212,6 +212,8 @@ PYMUNK_FIELDS = ("iterations", "settle_iterations", "collision_slop", "overlap_r
 """Solver fields only pymunk reads: left at their defaults when no phase runs on pymunk."""
 BOX2D_FIELDS = ("substeps", "contact_hertz", "contact_damping_ratio", "contact_push_speed", "threads")
 """Solver fields only Box2D reads: left at their defaults when no phase runs on Box2D."""
+BOX2D_HERTZ_CAP = 0.125
+"""Box2D v3.1 on uses min(contact hertz, this x the sub-step rate): a stiffer setting would be ignored."""
 
 
 @dataclass(frozen=True)
@@ -248,11 +250,12 @@ class SolverSpec(_Spec):
         "", "must be 'hash' or 'tree'", lambda s: s in ("hash", "tree"),
         "collision broadphase: pymunk's spatial hash, or its default bounding-box tree", kind=str))
     substeps: int = _spec_field(8, _positive(
-        "", "box2d: sub-steps per time step (its soft step's iterations; contacts stiffer than a quarter of "
-        "the sub-step rate are capped there)", int))
+        "", "box2d: sub-steps per time step (its soft step's iterations; they bound the contacts' "
+        "stiffness, solver.contact_hertz, to an eighth of the sub-step rate)", int))
     contact_hertz: float | str = _spec_field(AUTO, {**_positive(
-        "Hz", "box2d: stiffness of a contact as the frequency of its spring ('auto': a quarter of the "
-        "sub-step rate, the stiffest Box2D allows; rigid grains are the limit of high hertz)"), "auto": True})
+        "Hz", "box2d: stiffness of a contact as the frequency of its spring, at most an eighth of the "
+        "sub-step rate (Box2D caps it there; 'auto': that cap, 10 kHz at 8 sub-steps of 1e-4 s; rigid "
+        "grains are the limit of high hertz)"), "auto": True})
     contact_damping_ratio: float = _spec_field(10.0, _positive(
         "1", "box2d: damping ratio of a contact's spring (Box2D's default 10: overdamped, no bounce)"))
     contact_push_speed: float = _spec_field(0.006, _positive(
@@ -273,6 +276,11 @@ class SolverSpec(_Spec):
                 if getattr(self, name) != defaults[name]:
                     raise ConfigError(f"solver.{name} = {getattr(self, name)!r}: read by {engine} only, and "
                                       f"neither the drop (solver.engine = {self.engine!r}) nor the bed runs on it")
+        cap = BOX2D_HERTZ_CAP * self.substeps / self.dt
+        if "box2d" in phases and self.contact_hertz != AUTO and self.contact_hertz > cap * (1 + 1e-9):
+            raise ConfigError(f"solver.contact_hertz = {self.contact_hertz!r}: Box2D caps a contact at an eighth "
+                              f"of the sub-step rate, solver.substeps / solver.dt / 8 = {cap:g} Hz; raise "
+                              "solver.substeps or lower it")
         if self.engine != "pymunk" and self.iterations != AUTO:
             raise ConfigError(f"solver.iterations = {self.iterations!r}: the drop's pymunk iterations; with "
                               "solver.engine = 'box2d' its sub-steps are solver.substeps")
@@ -286,9 +294,9 @@ class SolverSpec(_Spec):
         return self.engine if self.bed_engine == "same" else self.bed_engine
 
     def contact_hertz_for(self, dt: float | None = None) -> float:
-        """box2d: contact_hertz [Hz], 'auto' resolved to a quarter of the sub-step rate."""
+        """box2d: contact_hertz [Hz], 'auto' resolved to Box2D's cap, an eighth of the sub-step rate."""
         dt = self.dt if dt is None else dt
-        return 0.25 * self.substeps / dt if self.contact_hertz == AUTO else float(self.contact_hertz)
+        return BOX2D_HERTZ_CAP * self.substeps / dt if self.contact_hertz == AUTO else float(self.contact_hertz)
 
 
 @dataclass(frozen=True)

@@ -76,6 +76,9 @@ def test_the_same_tiny_drop_in_both_engines_records_the_same_columns(tiny, tiny_
     assert np.allclose(fast.trajectory.t[:n], ref.trajectory.t[:n], atol=2 * cfg.solver.dt)
     assert np.isnan(fast.trajectory.f_contact).all() and np.isfinite(ref.trajectory.f_contact).all()
     assert abs(fast.trajectory.x).max() < cfg.projectile.diameter
+    for run in (ref, fast):  # the deepest overlap the checks saw, in run.json [m] and in grain diameters
+        assert 0 < run.peak_overlap < 0.25 * cfg.bed.min_grain_diameter
+        assert run.to_json()["peak_overlap/d"] == pytest.approx(run.peak_overlap / cfg.bed.grain_diameter)
 
 
 def test_box2d_pours_its_own_bed_and_either_engine_drops_into_either_bed(tiny, cache_dir):
@@ -112,6 +115,32 @@ def test_fields_of_an_engine_no_phase_runs_on_are_refused():
                                           "collision_slop": 0.02}).solver.settle_engine == "pymunk"
     with pytest.raises(ConfigError, match=r"solver.engine = 'bullet': must be 'pymunk' or 'box2d'"):
         quick_config().replace(solver={"engine": "bullet"})
+
+
+def test_box2d_caps_contact_stiffness_at_an_eighth_of_the_substep_rate_and_the_spec_says_so(tiny, tiny_bed):
+    """Box2D takes min(hertz, rate / 8): set above the cap a contact acts as at the cap, so the spec's
+    'auto' is the cap and a stiffer value is refused (it would be silently ignored)."""
+    cfg = on("box2d", tiny, bed_engine="pymunk")
+    cap = cfg.solver.substeps / cfg.solver.dt / 8
+    assert cfg.solver.contact_hertz_for() == pytest.approx(cap)
+    with pytest.raises(ConfigError, match=r"solver.contact_hertz = 20000.0: Box2D caps .* = 10000 Hz"):
+        cfg.replace(solver={"contact_hertz": 20000.0})
+    assert cfg.replace(solver={"substeps": 16, "contact_hertz": 20000.0}).solver.contact_hertz_for() == 20000.0
+
+    def fall(hertz):  # the projectile dropped onto the bed for 300 steps, the world tuned by hand
+        b = tiny_bed
+        engine = make_engine("box2d", b.spec, cfg.solver, b.radius, b.position, b.angle, b.velocity,
+                             b.angular_velocity)
+        engine.world.set_contact_tuning(hertz, cfg.solver.contact_damping_ratio,
+                                        cfg.solver.contact_push_speed / b.spec.grain_diameter)
+        top = b.stats["surface_height"] + cfg.projectile.diameter
+        engine.add_projectile(cfg.projectile, (b.spec.width / 2, top), (0.0, -1.0))
+        for _ in range(300):
+            engine.step(cfg.solver.dt)
+        return engine.projectile_state()
+
+    at_cap = fall(cap)
+    assert fall(2 * cap) == at_cap and fall(cap / 2) != at_cap
 
 
 def test_the_contact_analysis_refuses_drops_without_contact_forces(tiny, tiny_bed):

@@ -62,6 +62,7 @@ class Run:
     steps: int = 0
     iterations: int = 0     # solver iterations per step the drop ran (solver.iterations resolved)
     frozen_grains: int = 0  # most grains held still at once by drop.freeze_beyond (0 when off)
+    peak_overlap: float = float("nan")  # deepest contact overlap seen at the failure checks [m]
     versions: dict = field(default_factory=versions)
 
     @property
@@ -84,7 +85,7 @@ class Run:
             "partial": self.status.startswith("failed"),
             **s.to_dict(),
             "dimensionless": s.dimensionless(),
-            "units": {**SUMMARY_UNITS, "trajectory": UNITS},
+            "units": {**SUMMARY_UNITS, "trajectory": UNITS, "peak_overlap": "m"},
             "projectile_mass": self.trajectory.mass,
             "scales": {"D_b": d, "T_c": math.sqrt(d / g), "V_c": math.sqrt(g * d), "g": g},
             "seed": self.config.bed.seed,
@@ -95,6 +96,8 @@ class Run:
             "steps": self.steps,
             "iterations": self.iterations,
             "frozen_grains": self.frozen_grains,
+            "peak_overlap": self.peak_overlap,
+            "peak_overlap/d": self.peak_overlap / self.config.bed.grain_diameter,  # in mean grain diameters
         }
 
     def save(self, directory: str | Path) -> Path:
@@ -123,7 +126,8 @@ class Run:
                           status=meta["status"], gravity=cfg.bed.gravity)
         return cls(config=cfg, trajectory=traj, bed_stats=meta.get("bed", {}),
                    wall_time=meta.get("wall_time") or float("nan"), steps=meta.get("steps", 0),
-                   iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0), versions=meta.get("versions", {}))
+                   iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0),
+                   peak_overlap=meta.get("peak_overlap", float("nan")), versions=meta.get("versions", {}))
 
 
 STORE_TABLE = "runs.csv"

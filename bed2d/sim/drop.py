@@ -156,7 +156,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       status=status, gravity=spec.gravity)
     wall = time.perf_counter() - wall_start
     return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
-               iterations=engine.iterations, frozen_grains=most_frozen,
+               iterations=engine.iterations, frozen_grains=most_frozen, peak_overlap=checker.peak_overlap,
                versions={**versions(), "simulator_source": drop_source()})
 
 
@@ -166,6 +166,7 @@ class FailureCheck:
     def __init__(self, engine: Engine, radius: float, bed: Bed):
         self.engine = engine
         self.last_state: dict[str, np.ndarray] | None = None
+        self.peak_overlap = 0.0  # the deepest overlap any check has seen [m]
         self.width = bed.spec.width
         self.d_min = bed.spec.min_grain_diameter
         self.radius = radius
@@ -190,6 +191,7 @@ class FailureCheck:
         if lost.any():
             return f"{int(lost.sum())} grain(s) left the container at step {step}"
         deepest = self.engine.max_overlap()
+        self.peak_overlap = max(self.peak_overlap, deepest)
         if deepest > MAX_OVERLAP_FRACTION * self.d_min:
             return (f"contact overlap {deepest:.3g} m exceeds {MAX_OVERLAP_FRACTION} of the smallest "
                     f"grain diameter at step {step}")

@@ -12,7 +12,8 @@ from functools import cache
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent.parent
-BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py", "sim/engine.py", "sim/engines/pymunk_engine.py")
+BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py", "sim/engine.py", "sim/engines/pymunk_engine.py",
+               "sim/engines/box2d_engine.py")
 """What a settled bed depends on beyond its spec: the world, the pour and the settling. (bed2d/spec.py is
 not here: what it decides reaches a bed or a drop only through the spec's values, which the keys hold.)"""
 DROP_MODULES = BED_MODULES + ("sim/drop.py", "record/trajectory.py")

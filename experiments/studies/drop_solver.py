@@ -64,13 +64,17 @@ ARMS = {
     "freeze_beyond_5": {"drop": {"freeze_beyond": 5.0}},
     "freeze_beyond_0": {"drop": {"freeze_beyond": 0.0}},
     "rest_time_0.01": {"drop": {"rest_time": 0.01}},
-    # Box2D dropping into pymunk's beds: the engine, then its own knobs one at a time about it
+    # Box2D dropping into pymunk's beds: its defaults (8 sub-steps; contacts at Box2D's cap, an eighth of the
+    # sub-step rate: 10 kHz), then one knob at a time: stiffness, sub-steps at the same stiffness, both, dt
     "box2d": {"solver": {"engine": "box2d", "bed_engine": "pymunk"}},
-    "box2d_substeps_16": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16,
-                                     "contact_hertz": 20000.0}},
-    "box2d_substeps_16_hertz_40k": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16}},
-    "box2d_hertz_10k": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "contact_hertz": 10000.0}},
-    "box2d_dt_5e-5": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "dt": 5e-5, "contact_hertz": 20000.0}},
+    "box2d_hertz_5k": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "contact_hertz": 5000.0}},
+    "box2d_substeps_16_hertz_10k": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16,
+                                               "contact_hertz": 10000.0}},
+    "box2d_substeps_16": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16}},
+    "box2d_substeps_32": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 32}},
+    "box2d_dt_5e-5_hertz_10k": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "dt": 5e-5,
+                                           "contact_hertz": 10000.0}},
+    "box2d_dt_5e-5": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "dt": 5e-5}},
     "box2d_threads_2": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "threads": 2}},
 }
 """Drop-phase settings (of the solver or of the drop) compared with the configuration as given

@@ -10,7 +10,7 @@
   with a grain acts with its configured coefficient (projectile-wall: mu_proj mu_wall / mu, as in
   pymunk); every shape gets bed.restitution. No rolling resistance.
 * **The soft step.** Each time step is solver.substeps sub-steps; a contact is a spring of
-  solver.contact_hertz (at most a quarter of the sub-step rate) and solver.contact_damping_ratio, its
+  solver.contact_hertz (at most an eighth of the sub-step rate, Box2D's own cap) and solver.contact_damping_ratio, its
   overlap pushed out at solver.contact_push_speed at most. Sleeping is off.
 * **What Box2D does not report through pyb2d3 0.11**: contact impulses per body. The projectile's first
   touch comes from its begin-touch contact events (only its shape raises them); its contact impulse is
