@@ -104,6 +104,20 @@ def test_box2d_is_deterministic_in_one_process_and_across_thread_counts(tiny, ti
     assert np.array_equal(z[0], z[2]) and np.array_equal(z[0], z[1])
 
 
+def test_box2d_gives_the_same_drop_in_another_process(tmp_path, tiny, tiny_bed, cache_dir):
+    """The CLI in a fresh interpreter writes the trajectory this process writes, byte for byte."""
+    cfg = on("box2d", tiny, bed_engine="pymunk").replace(drop={"height": 0.2})
+    bed2d.drop(replace(tiny_bed, solver=cfg.solver), cfg).save(tmp_path / "here")
+    config = tmp_path / "tiny.toml"
+    config.write_text(cfg.to_toml())
+    proc = subprocess.run([sys.executable, "-m", "bed2d", "drop", "--config", str(config), "--out",
+                           str(tmp_path / "there"), "--quiet", "--cache-dir", str(cache_dir)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-1000:]
+    here, there = ((tmp_path / d / "trajectory.csv").read_bytes() for d in ("here", "there"))
+    assert here == there and len(here.splitlines()) > 100
+
+
 def test_fields_of_an_engine_no_phase_runs_on_are_refused():
     with pytest.raises(ConfigError, match=r"solver.substeps = 4: read by box2d only"):
         quick_config().replace(solver={"substeps": 4})

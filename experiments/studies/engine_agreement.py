@@ -10,7 +10,7 @@ arm Box2D's drops onto the very same beds (pymunk's pours). Per impact speed, th
 time and the jump at stoppage of each arm against pymunk's, drop by drop: the mean ratio over beds +- its
 standard error. Per arm, the closed law F0 + k|z|, one d1 and an entry loss r fitted on its drops
 (``bed2d analyze``'s "paper_entry" form) and its closure out of sample, the joint fixed-depth d1 and k/m,
-and the mean wall time of a drop [s, one core]. With --dem, LAMMPS's drops of ``dem_crosscheck.py`` on the
+the mean wall time of a drop [s, one core] and the deepest contact overlap any drop saw [mean grain diameters]. With --dem, LAMMPS's drops of ``dem_crosscheck.py`` on the
 same beds (matched by seed and impact speed) join the table as a ratio to each arm; that file's bed2d rows
 must be pymunk's drops of DIR's reference, which is checked and printed (the DEM reads bed2d's beds, so a
 changed pour or drop would make its comparison stale).
@@ -71,7 +71,8 @@ def law_terms(runs: list, depths=None) -> dict:
             "r": p["entry_speed_ratio"], "closure_out_median": closure["final_depth_out_of_sample"]["median"],
             "closure_out_max": closure["final_depth_out_of_sample"]["max"],
             "joint d1/D_b": res.drag_length / D, "joint (k/m)/(g/D_b)": res.k_over_m * D / res.gravity,
-            "wall_time_mean": float(np.mean([r.wall_time for r in runs]))}
+            "wall_time_mean": float(np.mean([r.wall_time for r in runs])),
+            "peak_overlap/d": max(r.peak_overlap / r.config.bed.grain_diameter for r in runs)}
 
 
 def dem_drops(path: Path, engine: str = "lammps") -> dict[int, list[dict]]:
