@@ -15,7 +15,8 @@ same beds (matched by seed and impact speed) join the table as a ratio to each a
 must be pymunk's drops of DIR's reference, which is checked and printed (the DEM reads bed2d's beds, so a
 changed pour or drop would make its comparison stale).
 
-Writes ``engine_agreement.md`` in DIR and, with --csv, every drop of the named arms (engine, arm,
+Writes ``engine_agreement.md`` and its figure ``engine_agreement.png`` (final depth / pymunk's against the
+impact speed, per arm, LAMMPS beside) in DIR and, with --csv, every drop of the named arms (engine, arm,
 configuration, seed, impact_speed [m/s], final_depth [m], stop_time [s], wall_time [s]) into that CSV,
 replacing the rows of the same --configuration and keeping the others.
 """
@@ -140,6 +141,29 @@ def to_markdown(arms: list[str], speed_rows: dict, terms: dict, dem: dict, check
     return "\n".join(lines) + "\n"
 
 
+def plot(path: Path, speed_rows: dict, dem: dict) -> None:
+    """Final depth of each arm / pymunk's against the impact speed (+- SE over beds), LAMMPS / pymunk beside."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for arm, rows in speed_rows.items():
+        if arm != "reference":
+            x = np.array([r["v0/V_c"] for r in rows])
+            y, e = np.array([r["final_depth"] for r in rows]).T
+            ax.errorbar(x, y, e, marker="o", ms=3, capsize=2, label=arm)
+    if dem.get("reference"):
+        x, (y, e) = sorted(dem["reference"]), zip(*(dem["reference"][k] for k in sorted(dem["reference"])))
+        ax.errorbar(x, y, e, marker="s", color="k", ls="--", capsize=2, label="LAMMPS")
+    ax.axhline(1, color="grey", lw=0.8)
+    ax.axhspan(0.95, 1.05, color="grey", alpha=0.15)
+    ax.set(xlabel="impact speed v0 / sqrt(g D_b)", ylabel="final depth / pymunk's (same bed)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def write_csv(path: Path, configuration: str, arms: dict[str, dict]) -> None:
     kept = []
     if path.exists():
@@ -188,6 +212,7 @@ def main() -> None:
     with atomic_write(args.folder / "engine_agreement.md") as fh:
         fh.write(text)
     print(text)
+    plot(args.folder / "engine_agreement.png", speed_rows, dem)
     if args.csv:
         write_csv(args.csv, args.configuration, every)
         print(f"wrote {args.csv} ({args.configuration}) and {args.folder / 'engine_agreement.md'}")
