@@ -141,7 +141,8 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     for ln in lines[1:]:  # pymunk against itself: ratio 1; LAMMPS 10 % deeper (to the CSV's 6 digits)
         cells = [c.strip() for c in ln.strip("|").split("|")]
         assert cells[3] == "1.000 +- 0.000" and cells[6].startswith("1.100 +- 0.000"), ln
-    assert "paper_entry" not in proc.stdout and "F0/(m g)" in proc.stdout
+    assert "paper_entry" not in proc.stdout and "F0/(m g)" in proc.stdout and "peak_overlap/d" in proc.stdout
+    assert (out / "engine_agreement.png").stat().st_size > 10_000
     rows = list(csv.DictReader(table.open()))
     assert [r["configuration"] for r in rows].count("other") == 1  # other configurations' rows are kept
     quick = [r for r in rows if r["configuration"] == "quick"]

@@ -76,6 +76,11 @@ ARMS = {
                                            "contact_hertz": 10000.0}},
     "box2d_dt_5e-5": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "dt": 5e-5}},
     "box2d_threads_2": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "threads": 2}},
+    # why stiffer contacts go deeper: at 20 kHz, a contact damped critically, and overlaps pushed out 10x faster
+    "box2d_substeps_16_damping_1": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16,
+                                               "contact_damping_ratio": 1.0}},
+    "box2d_substeps_16_push_0.06": {"solver": {"engine": "box2d", "bed_engine": "pymunk", "substeps": 16,
+                                               "contact_push_speed": 0.06}},
 }
 """Drop-phase settings (of the solver or of the drop) compared with the configuration as given
 ("reference"), on its beds."""
