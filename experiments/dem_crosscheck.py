@@ -16,8 +16,7 @@ dem_crosscheck.md and dem_crosscheck.png (a status column; runs that never came 
 left out of the comparison). Runs go to folders named by a hash of their whole setup (configuration,
 soft model, preparation, ranks): a second call adds what is missing, another setting into the same --out
 is computed in folders of its own, and the tables show the runs of this call's configuration (with
-every soft-model variant run on it). Same seeds, settings and --ranks: same numbers; the DEM's digits
-depend on --ranks (1 by default).
+every soft-model variant run on it). Same seeds, settings and --ranks: same numbers (1 rank by default).
 """
 
 import argparse
