@@ -10,10 +10,11 @@ arm Box2D's drops onto the very same beds (pymunk's pours). Per impact speed, th
 time and the jump at stoppage of each arm against pymunk's, drop by drop: the mean ratio over beds +- its
 standard error. Per arm, the closed law F0 + k|z|, one d1 and an entry loss r fitted on its drops
 (``bed2d analyze``'s "paper_entry" form) and its closure out of sample, the joint fixed-depth d1 and k/m,
-the mean wall time of a drop [s, one core] and the deepest contact overlap any drop saw [mean grain diameters]. With --dem, LAMMPS's drops of ``dem_crosscheck.py`` on the
-same beds (matched by seed and impact speed) join the table as a ratio to each arm; that file's bed2d rows
-must be pymunk's drops of DIR's reference, which is checked and printed (the DEM reads bed2d's beds, so a
-changed pour or drop would make its comparison stale).
+the mean wall time of a drop [s, one core] and the deepest contact overlap any drop saw [mean grain
+diameters]. With --dem, LAMMPS's drops of ``dem_crosscheck.py`` on the same beds (matched by seed and
+impact speed) join the table as a ratio to each arm; that file's bed2d rows must be pymunk's drops of
+DIR's reference, which is checked and printed (the DEM reads bed2d's beds, so a changed pour or drop
+would make its comparison stale).
 
 Writes ``engine_agreement.md`` and its figure ``engine_agreement.png`` (final depth / pymunk's against the
 impact speed, per arm, LAMMPS beside) in DIR and, with --csv, every drop of the named arms (engine, arm,
@@ -153,7 +154,8 @@ def plot(path: Path, speed_rows: dict, dem: dict) -> None:
             y, e = np.array([r["final_depth"] for r in rows]).T
             ax.errorbar(x, y, e, marker="o", ms=3, capsize=2, label=arm)
     if dem.get("reference"):
-        x, (y, e) = sorted(dem["reference"]), zip(*(dem["reference"][k] for k in sorted(dem["reference"])))
+        x = sorted(dem["reference"])
+        y, e = np.array([dem["reference"][k] for k in x]).T
         ax.errorbar(x, y, e, marker="s", color="k", ls="--", capsize=2, label="LAMMPS")
     ax.axhline(1, color="grey", lw=0.8)
     ax.axhspan(0.95, 1.05, color="grey", alpha=0.15)
