@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
 from dem import soft_sphere  # noqa: E402
-from dem.soft_sphere import SoftModel, dem_trajectory, touching_radii  # noqa: E402
+from dem.soft_sphere import SoftModel, came_to_rest, dem_record, touching_radii  # noqa: E402
 
 from bed2d.sim.bed import Bed, with_stats  # noqa: E402
 from bed2d.spec import G, Config, quick_config  # noqa: E402
@@ -75,14 +76,29 @@ def test_the_dem_record_reads_as_a_bed2d_trajectory(tmp_path):
     t = np.arange(0, 0.02, dt)
     v = np.where(t < 0.005, -v0, -v0 * np.clip(1 - (t - 0.005) / 0.01, 0, 1))
     y = surface + cfg.projectile.diameter / 2 + 0.002 + np.concatenate([[0], np.cumsum(v[1:] * dt)])
-    rows = "\n".join(f"{a} {b} {c} 0.0" for a, b, c in zip(t, y, v))
-    (tmp_path / "trajectory.txt").write_text("t y vy fy\n" + rows + "\n")
-    traj = dem_trajectory(cfg, tmp_path, surface, v0)
+    rows = "\n".join(f"{a} {b} 0.0 {c} 0.0" for a, b, c in zip(t, y, v))
+    (tmp_path / "trajectory.txt").write_text("t y vx vy fy\n" + rows + "\n")
+    traj, speed = dem_record(cfg, tmp_path, surface, v0)
     first_below = np.nonzero(traj.z < 0)[0][0]
     assert traj.t[first_below - 1] == 0.0                  # t = 0 at the start of the interval of contact
     assert traj.z[0] == pytest.approx(0.002)
     assert traj.a[0] == pytest.approx(0.0, abs=1e-9)       # it started at -v0
     assert np.allclose(traj.f_contact, traj.mass * G)      # fy holds gravity; f_contact does not
+    assert np.allclose(speed, -v)
+
+
+def test_the_dem_status_is_bed2d_rest_test_at_the_dem_checks(tmp_path):
+    """A record that ends slow for less than rest_time has not come to rest; one slow for longer has."""
+    cfg = quick_config()
+    model = SoftModel.for_config(cfg, 0.01, 1.0, 1.0, 0.1)
+    dt = model.record_every * model.dt
+    n_rest = math.ceil(cfg.drop.rest_time / dt)
+    for slow_records, at_rest in ((n_rest // 2, False), (2 * n_rest, True)):
+        n = 200 + slow_records
+        z = np.concatenate([[0.001], -1e-3 * np.arange(1, n)])
+        speed = np.where(np.arange(n) < 200, 0.5, 0.1 * cfg.drop.rest_speed)
+        traj = SimpleNamespace(z=z)
+        assert came_to_rest(traj, speed, cfg, model) is at_rest
 
 
 def test_bad_arguments_are_one_line_errors():

@@ -6,10 +6,23 @@ import sys
 import numpy as np
 import pytest
 
-from bed2d.sim.drop import drop
+from bed2d.sim.drop import RestTest, drop
 from bed2d.record import Run
 from bed2d.spec import G
 from bed2d.record.trajectory import COLUMNS
+
+
+def test_the_rest_test_starts_at_first_contact_and_needs_rest_time_without_a_break():
+    from bed2d.spec import DropSpec
+    rest = RestTest.for_drop(DropSpec(rest_speed=0.01, rest_time=0.003), 1e-3)
+    assert rest.needed == 3
+    # slow in the air does not count; z < 0 at the 3rd check is the contact, t = 0 the 2nd check's time
+    checks = [(0.01, 0.0), (0.0, 0.0), (-1e-4, 0.5), (-2e-4, 0.0), (-2e-4, 0.0), (-2e-4, 0.2),
+              (-2e-4, 0.0), (-2e-4, 0.0)]
+    assert not any(rest.update(z, v) for z, v in checks)   # a fast check breaks the run of slow ones
+    assert rest.contact == 3 and rest.contact_time(1e-3) == pytest.approx(2e-3)
+    assert rest.update(-2e-4, 0.0)                          # the third slow check in a row
+    assert RestTest(0.01, 1).contact_time(1e-3) == 0.0      # never touched: the record keeps release as t = 0
 
 
 def test_derived_values(tiny_runs, tiny):
@@ -75,7 +88,7 @@ def test_same_seed_same_trajectory(tiny_bed, tiny, tiny_runs):
 DETERMINISM_SCRIPT = """
 import hashlib, sys
 from bed2d.sim.cache import get_bed
-from bed2d.sim.drop import drop
+from bed2d.sim.drop import RestTest, drop
 sys.path.insert(0, sys.argv[2])
 from conftest import tiny_config
 cfg = tiny_config(drop={"height": 0.05, "max_time": 0.05})

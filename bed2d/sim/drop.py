@@ -10,7 +10,8 @@ Each step of :func:`drop`, in order::
     stop if at rest for rest_time, past max_time, or a failure check trips
 
 The loop, the record, the stop rule and the failure checks are written once against
-:class:`bed2d.sim.engine.Engine`; the engine is solver.engine.
+:class:`bed2d.sim.engine.Engine`; the engine is solver.engine. The first-contact and rest rules
+(:class:`RestTest`) are also what the soft-sphere DEM of experiments/dem/ stops and records by.
 """
 
 from __future__ import annotations
@@ -67,6 +68,42 @@ class Writer(Protocol):
     def __call__(self, state: StepState) -> None: ...
 
 
+@dataclass
+class RestTest:
+    """When a drop touches and when it has ended, the same for every engine.
+
+    The projectile touches at the first check at which its bottom is below the first-contact
+    height (z < 0); t = 0 is the check before (the start of that check's interval). From then on
+    it is at rest after ``needed`` consecutive checks slower than ``rest_speed``: rest_time at rest.
+    Feed it every check, in order, with :meth:`update`.
+    """
+
+    rest_speed: float            # [m/s]
+    needed: int                  # consecutive slow checks
+    checks: int = 0              # checks seen so far
+    contact: int | None = None   # the check at which it first touched (counted from 1)
+    slow: int = 0                # consecutive slow checks up to now
+
+    @classmethod
+    def for_drop(cls, dspec, interval: float) -> "RestTest":
+        """The test of ``dspec`` (a DropSpec) checked every ``interval`` seconds."""
+        return cls(dspec.rest_speed, max(1, math.ceil(dspec.rest_time / interval)))
+
+    def update(self, z: float, speed: float) -> bool:
+        """One check: z of the projectile's bottom [m], its speed [m/s]; True once at rest."""
+        self.checks += 1
+        if self.contact is None:
+            if not z < 0:
+                return False
+            self.contact = self.checks
+        self.slow = self.slow + 1 if speed < self.rest_speed else 0
+        return self.slow >= self.needed
+
+    def contact_time(self, interval: float) -> float:
+        """t = 0 of the record, as time since release [s] (0 if it never touched)."""
+        return (self.contact - 1) * interval if self.contact is not None else 0.0
+
+
 def impact_setup(bed: Bed, cfg: Config) -> tuple[float, float, float, float]:
     """(x0, surface height, start height of the projectile's bottom, start speed) [m, m/s].
 
@@ -108,8 +145,7 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     stride = dspec.record_stride
     rows = []
 
-    step_contact = None
-    rest_steps, rest_needed = 0, int(math.ceil(dspec.rest_time / dt))
+    rest = RestTest.for_drop(dspec, dt)
     most_frozen = 0
     status = "time_limit"
     for writer in writers:
@@ -121,8 +157,6 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     for n in range(1, n_max + 1):
         v_before = engine.projectile_state()[3]
         engine.step(dt)
-        if step_contact is None and engine.projectile_touched():
-            step_contact = n
         x, y, vx, vy = engine.projectile_state()
         if n % stride == 0:
             jy = engine.projectile_impulse()[1]
@@ -139,17 +173,15 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
         if reason:
             status = f"failed: {reason}"
             break
-        if step_contact is not None:
-            rest_steps = rest_steps + 1 if math.sqrt(vx**2 + vy**2) < dspec.rest_speed else 0
-            if rest_steps >= rest_needed:
-                status = "ok"
-                break
+        if rest.update(y - radius - surface, math.sqrt(vx**2 + vy**2)):
+            status = "ok"
+            break
         if n % 100 == 0:
             progress.update(100)
     progress.close()
 
     data = np.array(rows, dtype=float).reshape(-1, 6)
-    t_contact = (step_contact - 1) * dt if step_contact is not None else 0.0
+    t_contact = rest.contact_time(dt)
     traj = Trajectory(t=data[:, 0] - t_contact, z=data[:, 1], v=data[:, 2], a=data[:, 3],
                       f_contact=data[:, 4], x=data[:, 5], mass=mass, diameter=cfg.projectile.diameter,
                       height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,

@@ -36,9 +36,6 @@ class Engine(Protocol):
         """Impulse [N s] of the contacts on the projectile over the last step (NaN where the engine cannot
         say); (0, 0) while it touches nothing."""
 
-    def projectile_touched(self) -> bool:
-        """Whether the projectile touched a grain or a wall during the last step."""
-
     def freeze(self, index: np.ndarray) -> None:
         """Hold these grains still (kinematic, at rest): they push on their neighbours and cost nothing."""
 

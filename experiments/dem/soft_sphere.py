@@ -13,10 +13,10 @@ step is 1/30 of the contact time of the two smallest grains, rounded so that bed
 (solver.dt x drop.record_stride) is a whole number of DEM steps.
 
 A drop is recorded as bed2d records one: z of the projectile's bottom above the first-contact height
-of the settled bed (bed2d's own rule, on the DEM's grains), t = 0 at the start of the record interval
-in which it first goes below it, v, a = dv/dt over a record interval, and the run ends once the
-projectile has stayed slower than drop.rest_speed for drop.rest_time (checked every REST_CHECK), or
-at drop.max_time.
+of the settled bed (bed2d's own rule, on the DEM's grains), v, a = dv/dt over a record interval.
+When it touches (t = 0) and when it has come to rest are bed2d's :class:`bed2d.sim.drop.RestTest`:
+LAMMPS stops by that test, checked every REST_CHECK (a whole number of records), or at
+drop.max_time; the record's t = 0 and status come from the same test replayed on the record.
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ import bed2d
 from bed2d.execution.sweep import height_for_speed, physics_versions
 from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, poured_grains, with_stats
-from bed2d.sim.drop import impact_setup
+from bed2d.sim.drop import RestTest, impact_setup
+from bed2d.sim.source import source_digest
 from bed2d.sim.world import projectile_mass
 from bed2d.spec import Config, ConfigError
 
@@ -57,7 +58,10 @@ STEPS_PER_CONTACT = 30
 SETTLE_CHECK = 1e-3
 """Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
 REST_CHECK = 5e-4
-"""Simulated time [s] between the DEM's checks of the projectile's speed during the drop."""
+"""Simulated time [s] between the DEM's checks of the projectile's speed during the drop (about: rounded
+to a whole number of records)."""
+DEM_SOURCE = source_digest(("soft_sphere.py",), Path(__file__).resolve().parent)
+"""Digest of this module, which writes the DEM's scripts and reads its records: in the DEM folders' key."""
 CONTACT_GAP = 1e-3
 """Two disks touch when their gap is below this fraction of the mean grain diameter (both engines)."""
 
@@ -242,13 +246,18 @@ write_restart settled.restart
 """
 
 
+def records_per_check(model: SoftModel) -> int:
+    """Records between two of the DEM's rest checks (REST_CHECK, rounded to whole records)."""
+    return max(1, round(REST_CHECK / (model.record_every * model.dt)))
+
+
 def drop_script(cfg: Config, model: SoftModel, ranks: int, start: tuple[float, float], speed: float,
-                n_grains: int) -> str:
+                n_grains: int, surface: float) -> str:
     """Read the settled bed, add the projectile at ``start`` moving down at ``speed``; record every record
-    interval; stop once it has rested for rest_time after touching, or at max_time."""
+    interval; stop by bed2d's rest test (touched once z < 0, i.e. its bottom below ``surface``), or at max_time."""
     proj, drop = cfg.projectile, cfg.drop
-    chunk = max(1, round(REST_CHECK / model.dt))
-    rest_chunks = math.ceil(drop.rest_time / (chunk * model.dt))
+    chunk = model.record_every * records_per_check(model)
+    rest_chunks = RestTest.for_drop(drop, chunk * model.dt).needed
     most = math.ceil(drop.max_time / model.dt)
     pid = n_grains + 1
     x0, y0 = start
@@ -267,17 +276,18 @@ velocity projectile set 0.0 {-speed:.12g} 0.0
 reset_timestep 0
 variable t equal time
 variable py equal y[{pid}]
+variable pvx equal vx[{pid}]
 variable pvy equal vy[{pid}]
 variable pfy equal fy[{pid}]
 variable pspeed equal sqrt(vx[{pid}]^2+vy[{pid}]^2)
-fix record all print {model.record_every} "${{t}} ${{py}} ${{pvy}} ${{pfy}}" file trajectory.txt screen no title "t y vy fy"
+fix record all print {model.record_every} "${{t}} ${{py}} ${{pvx}} ${{pvy}} ${{pfy}}" file trajectory.txt screen no title "t y vx vy fy"
 thermo_style custom step time v_py v_pvy
 thermo {chunk}
 variable touched equal 0
 variable rested equal 0
 label drop
 run {chunk} pre no post no
-if "${{py}} < {y0 - 1e-9:.12g}" then "variable touched equal 1"
+if "${{py}} < {surface + proj.diameter / 2:.15g}" then "variable touched equal 1"
 if "${{touched}} == 1 && ${{pspeed}} < {drop.rest_speed:g}" then "variable rested equal $(v_rested+1)" else "variable rested equal 0"
 if "${{rested}} < {rest_chunks} && $(step) < {most}" then "jump SELF drop"
 print "DONE $(step) ${{rested}}"
@@ -335,20 +345,34 @@ def settle_dem(cfg: Config, model: SoftModel, folder: Path, ranks: int, preparat
     return dem_bed(cfg, folder)
 
 
-def dem_trajectory(cfg: Config, folder: Path, surface: float, speed0: float) -> Trajectory:
-    """The DEM record as a bed2d Trajectory: z of the projectile's bottom above the surface, t = 0 at contact."""
+def dem_record(cfg: Config, folder: Path, surface: float, speed0: float) -> tuple[Trajectory, np.ndarray]:
+    """The DEM record as a bed2d Trajectory (z of the projectile's bottom above the surface, t = 0 at
+    contact by bed2d's rest test; row 0 is the release, not a check) and the projectile's speed [m/s]."""
     data = np.loadtxt(folder / "trajectory.txt", skiprows=1, ndmin=2)
-    t, y, v, fy = data.T
+    t, y, vx, v, fy = data.T
     radius = cfg.projectile.diameter / 2
     mass = projectile_mass(cfg.bed, cfg.projectile)
     z = y - radius - surface
+    speed = np.hypot(vx, v)
     step = t[1] - t[0]
     a = np.diff(np.concatenate([[-speed0], v])) / step
-    below = np.nonzero(z < 0)[0]
-    t_contact = t[below[0] - 1] if len(below) and below[0] > 0 else 0.0
-    return Trajectory(t=t - t_contact, z=z, v=v, a=a, f_contact=fy + mass * cfg.bed.gravity, x=np.zeros_like(t), mass=mass,
-                      diameter=cfg.projectile.diameter, height=cfg.drop.height, rest_speed=cfg.drop.rest_speed,
-                      smoothing_time=cfg.drop.smoothing_time, status="ok", gravity=cfg.bed.gravity)
+    rest = RestTest.for_drop(cfg.drop, step)
+    for zi, si in zip(z[1:], speed[1:]):
+        rest.update(zi, si)
+        if rest.contact is not None:
+            break
+    traj = Trajectory(t=t - rest.contact_time(step), z=z, v=v, a=a, f_contact=fy + mass * cfg.bed.gravity,
+                      x=np.zeros_like(t), mass=mass, diameter=cfg.projectile.diameter, height=cfg.drop.height,
+                      rest_speed=cfg.drop.rest_speed, smoothing_time=cfg.drop.smoothing_time, status="ok",
+                      gravity=cfg.bed.gravity)
+    return traj, speed
+
+
+def came_to_rest(traj: Trajectory, speed: np.ndarray, cfg: Config, model: SoftModel) -> bool:
+    """bed2d's rest test replayed on the record at the checks LAMMPS stopped by."""
+    every = records_per_check(model)
+    rest = RestTest.for_drop(cfg.drop, every * model.record_every * model.dt)
+    return any(rest.update(traj.z[i], speed[i]) for i in range(every, len(traj.z), every))
 
 
 def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: int) -> Path:
@@ -357,16 +381,13 @@ def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: 
     x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
     work = out / "lammps"
     work.mkdir(parents=True, exist_ok=True)
-    for name in ("settled.restart",):
-        shutil.copyfile(bed_folder / name, work / name)
-    script = drop_script(cfg, model, ranks, (x0, bottom0 + cfg.projectile.diameter / 2), speed0, bed.n_grains)
+    shutil.copyfile(bed_folder / "settled.restart", work / "settled.restart")
+    script = drop_script(cfg, model, ranks, (x0, bottom0 + cfg.projectile.diameter / 2), speed0, bed.n_grains,
+                         surface)
     wall = run_lammps(script, work, ranks, "drop")
-    traj = dem_trajectory(cfg, work, surface, speed0)
-    log = (work / "drop.log").read_text()
-    done = next(ln for ln in log.splitlines() if ln.startswith("DONE")).split()
-    rest_chunks = math.ceil(cfg.drop.rest_time / (max(1, round(REST_CHECK / model.dt)) * model.dt))
-    status = "ok" if int(done[2]) >= rest_chunks else "time_limit"
-    traj = replace(traj, status=status, a_smooth=None)
+    traj, speed = dem_record(cfg, work, surface, speed0)
+    done = next(ln for ln in (work / "drop.log").read_text().splitlines() if ln.startswith("DONE")).split()
+    traj = replace(traj, status="ok" if came_to_rest(traj, speed, cfg, model) else "time_limit", a_smooth=None)
     stats = {**bed.stats, "engine": ENGINE, "kn": model.kn, "kt": model.kt, "restitution": model.restitution,
              "dem_dt": model.dt, "ranks": ranks, "coordination": coordination(bed)}
     (work / "settled.restart").unlink()
@@ -413,7 +434,7 @@ def height_for(speed: float, cfg: Config) -> float:
 def setup_key(base: Config, **model) -> str:
     """Hash of everything a folder's runs depend on: the whole base configuration (--config, --set,
     --quick), bed2d's physics versions and simulator source, and for the DEM its soft model, preparation,
-    ranks and LAMMPS version. Folders are named by it, so a changed setting is computed anew and never
+    ranks, LAMMPS version and this module's digest. Folders are named by it, so a changed setting is computed anew and never
     reads another's runs."""
     ident = {"config": base.to_dict(), "versions": physics_versions(), **model}
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:12]
@@ -430,7 +451,7 @@ def dem_folder(base: Config, model: SoftModel, label: str, preparation: str, ran
         lammps_version = metadata.version("lammps")
     except metadata.PackageNotFoundError:
         lammps_version = "not installed"
-    return f"{label}-{setup_key(base, model=asdict(model), preparation=preparation, ranks=ranks, lammps=lammps_version)}"
+    return f"{label}-{setup_key(base, model=asdict(model), preparation=preparation, ranks=ranks, lammps=lammps_version, script=DEM_SOURCE)}"
 
 
 def folder_label(name: str) -> str | None:

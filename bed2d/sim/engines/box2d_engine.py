@@ -75,7 +75,6 @@ class Box2DEngine:
             self.bodies.append(b.id)
             self._grains.append(b)
         self.body = None
-        self._touched = False
         self._tree_r = self.radius / unit
 
     def _add_walls(self) -> None:
@@ -94,7 +93,7 @@ class Box2DEngine:
         density = projectile_mass(self.bed, projectile) / (math.pi * r * r)
         self.body = self.world.create_dynamic_body(position=(position[0] / unit, position[1] / unit),
                                                    linear_velocity=(velocity[0] / unit, velocity[1] / unit))
-        shape = b2d.shape_def(density=density, enable_contact_events=True, material=b2d.surface_material(
+        shape = b2d.shape_def(density=density, enable_contact_events=False, material=b2d.surface_material(
             friction=self._partner(projectile.friction), restitution=self.bed.restitution))
         self.body.create_circle_shape(shape, b2d.circle(radius=r))
         self.projectile_radius = r
@@ -107,14 +106,9 @@ class Box2DEngine:
     def projectile_impulse(self) -> tuple[float, float]:
         return math.nan, math.nan
 
-    def projectile_touched(self) -> bool:
-        return self._touched
-
     # --- stepping and reading ---
     def step(self, dt: float) -> None:
         self.world.step(dt, self.solver.substeps)
-        if self.body is not None and not self._touched:
-            self._touched = self.world.get_contact_events().begin_count > 0  # only the projectile's shape raises them
 
     def read_grains(self) -> dict[str, np.ndarray]:
         u = self.unit

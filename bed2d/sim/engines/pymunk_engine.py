@@ -43,9 +43,6 @@ class PymunkEngine:
     def projectile_impulse(self) -> tuple[float, float]:
         return self._impulse[0], self._impulse[1]
 
-    def projectile_touched(self) -> bool:
-        return bool(self._impulse[0] or self._impulse[1])
-
     # --- stepping and reading ---
     def step(self, dt: float) -> None:
         self._impulse[0] = self._impulse[1] = 0.0
