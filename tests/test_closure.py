@@ -85,6 +85,15 @@ def test_the_tabulated_law_closes_on_the_law_it_tabulates():
     assert len(band["F_over_m"][0]) == len(c.law.grid) and band["n_resamples"] == 20
 
 
+def test_a_grid_point_no_drop_reaches_takes_the_c_of_the_deepest_one_reached():
+    drops = entry_loss_drops(r=0.7, f0=2.0)
+    law = fit_law(drops, FORM["tabulated"])
+    reach = max(d.final_depth for d in drops)
+    beyond = law.grid > reach
+    assert beyond.sum() == 1 and law.grid[-2] < reach   # the grid's last point: below every final depth
+    assert law.c_coef[-1] == law.c_coef[-2]
+
+
 def test_the_paper_law_misses_drops_with_an_entry_loss():
     comp = compare_laws(entry_loss_drops(r=0.6, f0=3.0), n_resamples=0)
     paper = comp.closures["paper"].summary()["final_depth_in_sample"]["median"]

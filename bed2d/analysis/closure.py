@@ -78,7 +78,7 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
             paths: list[EnergyPath] | None = None) -> FittedLaw:
     """Least squares on the energy-depth rows of ``drops``, with c >= 0, 0 <= r <= 1 and the form's own
     bounds on F: F/m >= 0 for the paper's k s and the tabulated law (which also never falls with depth),
-    F0 unbounded in F0 + k s."""
+    F0 unbounded in F0 + k s; c where no drop reaches is tied by the form (:meth:`LawForm.c_ties`)."""
     grid = form.grid(drops) if grid is None else grid
     paths = [p for p in (paths or [energy_path(d, form, grid) for d in drops]) if p is not None]
     if not paths:
@@ -92,8 +92,13 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
     if not form.entry:
         lo[0], hi[0] = 0.0, 1e-12  # the column is 0; keep r^2 pinned
     lo[1:1 + n_F] = form.F_lower_bounds(n_F)
-    rise = np.eye(X.shape[1])
+    ties = form.c_ties(grid, max(d.final_depth for d in drops))
+    n_c = ties.shape[1]
+    rise = np.zeros((X.shape[1], 1 + n_F + n_c))
+    rise[0, 0] = 1.0
     rise[1:1 + n_F, 1:1 + n_F] = form.F_increments(n_F)
+    rise[1 + n_F:, 1 + n_F:] = ties
+    lo, hi = lo[:1 + n_F + n_c], hi[:1 + n_F + n_c]
     p = rise @ lsq_linear(X @ rise, y, bounds=(lo, hi)).x
     return FittedLaw(form=form, grid=grid, F_coef=p[1:1 + n_F], c_coef=p[1 + n_F:],
                      entry_speed_ratio=math.sqrt(max(p[0], 0.0)) if form.entry else 1.0, gravity=drops[0].gravity)

@@ -53,6 +53,11 @@ class LawForm:
         """The F coefficients as a matrix times the fitted unknowns (the identity: the coefficients themselves)."""
         return np.eye(n_F)
 
+    def c_ties(self, grid: np.ndarray, reach: float) -> np.ndarray:
+        """The c coefficients as a matrix times the fitted unknowns, for drops that reach ``reach`` [m]
+        deep (the identity: each coefficient fitted on its own)."""
+        return np.eye(len(grid) if len(grid) else 1)
+
     def evaluators(self, grid: np.ndarray, F_coef: np.ndarray, c_coef: np.ndarray):
         """F/m and c as fast functions of depth arrays (the integration's inner loop)."""
         k, c0 = float(F_coef[-1]), float(c_coef[0])
@@ -115,6 +120,14 @@ class TabulatedLaw(LawForm):
         # F_j = sum of increments >= 0. Without this the deepest grid points, which only the last
         # moments of the fastest drops see, can take F = 0 there and let the law sink forever.
         return np.tril(np.ones((n_F, n_F)))
+
+    def c_ties(self, grid, reach):
+        # a grid point below every final depth sees no drop move: its c (undetermined, once fitted as
+        # 4e7 1/m, a wall) is that of the deepest point some drop reaches, as the table is beyond its end
+        reached = max(1, int(np.searchsorted(grid, reach, side="right")))
+        ties = np.eye(len(grid))[:, :reached]
+        ties[reached:, reached - 1] = 1.0
+        return ties
 
     def evaluators(self, grid, F_coef, c_coef):
         # the hat coefficients are the table's values, so np.interp is the law itself
