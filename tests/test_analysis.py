@@ -326,3 +326,15 @@ def test_groups_csv_carries_the_error_over_realizations(result, tmp_path):
     assert float(row["k_over_m_se_realizations"]) == pytest.approx(result.k_over_m_se_realizations)
     assert float(row["d1_se_realizations_m"]) == pytest.approx(result.c_se_realizations / result.c ** 2)
     assert float(row["d1_se_realizations_m"]) > 0 and float(row["d1_m"]) == pytest.approx(result.drag_length)
+
+
+def test_resamples_are_reproducible_draws_with_replacement_of_whole_groups():
+    from bed2d.analysis import resamples
+    seeds = [3, 5, 7, 11]
+    draws = list(resamples(50, 1, seeds, range(9)))
+    assert draws == list(resamples(50, 1, seeds, range(9)))          # a seed means the same resamples
+    assert all(len(a) == 4 and len(b) == 9 for a, b in draws)
+    assert {x for a, _ in draws for x in a} == set(seeds)              # every group drawn, nothing else
+    assert any(len(set(a)) < 4 for a, _ in draws)                      # with replacement
+    assert [a for a, _ in draws] != [a for (a,) in resamples(50, 1, seeds)]  # one generator for all groups
+    assert all(len(a) == 2 for (a,) in resamples(5, 0, seeds, size=2))

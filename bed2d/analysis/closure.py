@@ -32,6 +32,7 @@ from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import lsq_linear
 
 from .drops import AnalysisError, DropData
+from .resampling import resamples, rows_of
 from .laws import FORMS, FittedLaw, LawForm
 
 PATH_STEP = 0.01
@@ -187,11 +188,10 @@ def _z_rms(law: FittedLaw, drops: list[DropData], caps: dict) -> np.ndarray:
 
 
 def _profile_band(drops, paths, form, grid, seeds, unique, n, seed) -> dict:
-    rng = np.random.default_rng(seed)
-    rows = {s: np.nonzero(seeds == s)[0] for s in unique}
+    members = {s: np.nonzero(seeds == s)[0] for s in unique}
     F, c, r = [], [], []
-    for _ in range(n):
-        idx = np.concatenate([rows[s] for s in rng.choice(unique, len(unique))])
+    for (picked,) in resamples(n, seed, unique):
+        idx = rows_of(members, picked)
         law = fit_law([drops[i] for i in idx], form, grid, [paths[i] for i in idx])
         F.append(law.F_over_m(grid if len(grid) else np.zeros(1)))
         c.append(law.c(grid if len(grid) else np.zeros(1)))

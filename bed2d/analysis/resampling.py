@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
@@ -20,16 +20,29 @@ if TYPE_CHECKING:
     from .result import ForceLawResult
 
 
+def resamples(n: int, seed: int, *groups, size: int | None = None) -> Iterator[tuple[list, ...]]:
+    """n draws with replacement from each of ``groups`` (drops, bed seeds): each draw a list as long as
+    its group (or ``size``), all from one generator seeded ``seed``. Every resampling loop of the
+    analysis draws by it, so a seed means the same resamples everywhere."""
+    rng = np.random.default_rng(seed)
+    groups = [list(g) for g in groups]
+    for _ in range(n):
+        yield tuple([g[i] for i in rng.integers(0, len(g), size or len(g))] for g in groups)
+
+
+def rows_of(members: dict, picked) -> np.ndarray:
+    """The item indices of the picked groups, a group drawn twice counted twice."""
+    return np.concatenate([members[p] for p in picked]) if len(picked) else np.zeros(0, dtype=int)
+
+
 def bootstrap(drops, points: DepthPoints, n_depths: int, opts: AnalysisOptions) -> dict:
     """Resample drops with replacement; refit d1, each F_i, each per-depth c_i and k/m."""
-    rng = np.random.default_rng(opts.seed)
-    n = len(drops)
     samples = {"c": [], "F_over_m": [], "per_depth_c": [], "k_over_m": []}
     per_run_collapse = [collapse_samples([d], 0.0) for d in drops]  # s, a+g, _ with c = 0
     v2 = [d.v[d.moving] ** 2 for d in drops]
-    for _ in range(opts.n_bootstrap):
-        pick = rng.integers(0, n, n)
-        idx = np.concatenate([np.nonzero(points.run == p)[0] for p in pick])
+    members = {i: np.nonzero(points.run == i)[0] for i in range(len(drops))}
+    for (pick,) in resamples(opts.n_bootstrap, opts.seed, range(len(drops))):
+        idx = rows_of(members, pick)
         sub = points.subset(idx) if len(idx) else None
         if sub is None or len(np.unique(sub.depth)) < 2:
             continue
@@ -139,15 +152,11 @@ def pooled_ratios(res: "ForceLawResult", ref: "ForceLawResult", paired: bool, n_
     otherwise each resamples its own realizations.
     """
     arm, base = PooledFit(res), PooledFit(ref)
-    rng = np.random.default_rng(seed)
     if paired:
         common = sorted(set(arm.seeds) & set(base.seeds))
-        picks = [(common, common)] + [(p, p) for p in (list(rng.choice(common, len(common)))
-                                                       for _ in range(n_resamples))]
+        picks = [(common, common)] + [(p, p) for (p,) in resamples(n_resamples, seed, common)]
     else:
-        picks = [(arm.seeds, base.seeds)] + [(list(rng.choice(arm.seeds, len(arm.seeds))),
-                                              list(rng.choice(base.seeds, len(base.seeds))))
-                                             for _ in range(n_resamples)]
+        picks = [(arm.seeds, base.seeds)] + list(resamples(n_resamples, seed, arm.seeds, base.seeds))
     ratio = np.array([np.divide(arm(a), base(b)) for a, b in picks])
     out = {}
     for j, label in enumerate(("D_b/d1", "(k/m)/(g/D_b)")):
@@ -159,13 +168,11 @@ def pooled_ratios(res: "ForceLawResult", ref: "ForceLawResult", paired: bool, n_
 def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_depths: int,
                                      opts: AnalysisOptions) -> list[float]:
     """Std of each per-depth c_i over resamples of whole realizations."""
-    rng = np.random.default_rng(opts.seed)
     unique = np.unique(seeds)
-    rows_of = {s: np.nonzero(np.isin(points.run, np.nonzero(seeds == s)[0]))[0] for s in unique}
+    members = {s: np.nonzero(np.isin(points.run, np.nonzero(seeds == s)[0]))[0] for s in unique}
     per_depth = []
-    for _ in range(opts.n_bootstrap):
-        idx = np.concatenate([rows_of[s] for s in rng.choice(unique, len(unique))])
-        per_depth.append([p["c"] for p in per_depth_fits(points.subset(idx), n_depths)])
+    for (picked,) in resamples(opts.n_bootstrap, opts.seed, unique):
+        per_depth.append([p["c"] for p in per_depth_fits(points.subset(rows_of(members, picked)), n_depths)])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
         return np.nanstd(np.array(per_depth, dtype=float).reshape(-1, n_depths), axis=0, ddof=1).tolist()

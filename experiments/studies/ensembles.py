@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bed2d.analysis import AnalysisOptions, PooledFit, analyze
+from bed2d.analysis import AnalysisOptions, PooledFit, analyze, resamples
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import G, load_config
@@ -58,9 +58,8 @@ def half_widths(fits: np.ndarray, pooled: tuple[float, float]) -> dict[str, floa
 
 def by_ensemble_size(fit: PooledFit, sizes, n_resamples: int = N_RESAMPLES, seed: int = 0) -> dict[int, dict]:
     """For each n: relative 95 % half-widths of the pooled d1 and k/m over draws of n realizations."""
-    rng = np.random.default_rng(seed)
     pooled = fit(fit.seeds)
-    return {n: half_widths(np.array([fit(list(rng.choice(fit.seeds, n))) for _ in range(n_resamples)]), pooled)
+    return {n: half_widths(np.array([fit(p) for (p,) in resamples(n_resamples, seed, fit.seeds, size=n)]), pooled)
             for n in sizes}
 
 
