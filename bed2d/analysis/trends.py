@@ -32,7 +32,7 @@ import numpy as np
 from scipy import stats
 
 from .fixed_depths import DepthScatter, depth_drift, depth_drift_interval, widest_error
-from .resampling import MIN_REALIZATIONS
+from .resampling import MIN_REALIZATIONS, standard_error
 from .result import DepthCoefficient, ForceLawResult
 
 FAST_SPREAD_MAX = 0.15
@@ -129,7 +129,7 @@ def depth_grows_with_density(heavy, light, density_ratio: float) -> Trend:
             by_bed.setdefault(seed, []).append(math.log(d / d_light) / math.log(density_ratio))
     b = np.array([np.mean(v) for v in by_bed.values()])
     if len(b) >= 2:
-        mean, half = float(b.mean()), float(stats.t.isf(0.025, len(b) - 1) * b.std(ddof=1) / math.sqrt(len(b)))
+        mean, half = float(b.mean()), float(stats.t.isf(0.025, len(b) - 1) * standard_error(b))
     else:
         mean, half = (float(b.mean()) if len(b) else math.nan), math.nan
     return Trend("(g)", "a denser projectile goes deeper: d ~ rho_b^b, b > 0", bool(mean - half > 0),

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import math
 from pathlib import Path
 
 import numpy as np
@@ -124,9 +123,9 @@ def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
         ok = (x > 0) & (x0 > 0)
         log_ratio = np.log(x[ok] / x0[ok])
         row[label] = float(np.mean(x) * scale)
-        row[f"{label}_se"] = float(np.std(x, ddof=1) / math.sqrt(len(x)) * scale)
+        row[f"{label}_se"] = standard_error(x) * scale
         row[f"{label}_ratio"] = float(np.exp(log_ratio.mean())) if ok.any() else float("nan")
-        row[f"{label}_ratio_se"] = float(log_ratio.std(ddof=1) / math.sqrt(ok.sum())) if ok.sum() > 2 else float("nan")
+        row[f"{label}_ratio_se"] = standard_error(log_ratio) if ok.sum() > 2 else float("nan")
     row.update(pooled_ratios(res, ref, paired=True, n_resamples=N_RESAMPLES))
     c = np.array([p["c"] for p in res.per_depth])
     std = np.array(res.realizations["per_depth_c_std"])

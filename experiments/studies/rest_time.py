@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bed2d.analysis import analyze
+from bed2d.analysis import analyze, standard_error
 from bed2d.record import load_runs
 from bed2d.record.trajectory import summarize
 
@@ -74,10 +74,9 @@ def main() -> None:
             cut_runs.append(replace(r, trajectory=traj))
         res = analyze(cut_runs)
         depth, stop = np.array(depth), np.array(stop)
-        sem = lambda x: x.std(ddof=1) / math.sqrt(len(x))
         print(f"rest_time {rest_time:g} s: steps kept {np.mean(kept):.1%} | final depth {depth.mean():+.2%} "
-              f"+- {sem(depth):.2%} (largest {depth[np.argmax(np.abs(depth))]:+.1%}) | stop time "
-              f"{stop.mean():+.2%} +- {sem(stop):.2%} | D_b/d1 x {res.c / base.c:.3f}, k/m x "
+              f"+- {standard_error(depth):.2%} (largest {depth[np.argmax(np.abs(depth))]:+.1%}) | stop time "
+              f"{stop.mean():+.2%} +- {standard_error(stop):.2%} | D_b/d1 x {res.c / base.c:.3f}, k/m x "
               f"{res.k_over_m / base.k_over_m:.3f}"
               + (f" | the cut misses the recorded end in {missed} of {len(runs)}" if rest_time in recorded else ""))
 
