@@ -370,7 +370,10 @@ def cmd_config(args) -> int:
 def cmd_bed(args) -> int:
     cfg = config_from_args(args)
     bed, source = _bed(args, cfg)
-    print(format_bed(bed.stats, source, cfg))
+    from .sim.bed import packing_under
+    from .sim.drop import impact_setup
+    packing = packing_under(bed, impact_setup(bed, cfg)[0], cfg.projectile.diameter)
+    print(format_bed({**bed.stats, **packing}, source, cfg))
     return 0
 
 

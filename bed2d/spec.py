@@ -91,14 +91,15 @@ class _Spec:
             value = getattr(self, f.name)
             name = f"{self.SECTION}.{f.name}"
             kind = meta.get("kind", float)
-            if meta.get("auto") and value == AUTO:
+            literal = AUTO if meta.get("auto") is True else meta.get("auto")
+            if literal and value == literal:
                 continue
             if kind is str:
                 if not isinstance(value, str) or not meta["check"](value):
                     raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{name} = {value!r}: must be {AUTO!r} or a number" if meta.get("auto")
+                raise ConfigError(f"{name} = {value!r}: must be {literal!r} or a number" if literal
                                   else f"{name} = {value!r}: must be a number")
             if kind is int:
                 if not (math.isfinite(value) and float(value).is_integer()):
@@ -111,6 +112,11 @@ class _Spec:
             object.__setattr__(self, f.name, value)
             if not meta["check"](value):
                 raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
+
+
+PREPARATIONS = ("pour", "tap")
+TAP_FIELDS = ("taps", "tap_amplitude", "tap_frequency")
+"""Bed fields only the 'tap' preparation reads: left at their defaults otherwise."""
 
 
 @dataclass(frozen=True)
@@ -154,13 +160,39 @@ class BedSpec(_Spec):
     settle_speed: float = _spec_field(0.01, _positive(
         "m/s", "settling ends when the fastest grain is slower than this"))
     max_settle_time: float = _spec_field(3.0, _positive("s", "settling gives up after this simulated time"))
+    preparation: str = _spec_field("pour", _rule(
+        "", "must be 'pour' or 'tap'", lambda s: s in PREPARATIONS,
+        "how the bed is made: 'pour' (the grains fall from a loose grid and settle) or 'tap' (that pour, "
+        "then bed.taps taps of the box, each followed by settling again)", kind=str))
+    pour_friction: float | str = _spec_field("same", {**_rule(
+        "1", "must be in [0, 2]", lambda x: 0 <= x <= 2,
+        "friction of every contact while the bed is made ('same': bed.friction and bed.wall_friction); "
+        "lower packs denser, higher looser; the drop always runs at bed.friction"), "auto": "same"})
+    taps: int = _spec_field(10, _positive("", "tap: number of taps", int))
+    tap_amplitude: float = _spec_field(2.0, _positive(
+        "g", "tap: peak acceleration of the box in a tap, in units of bed.gravity (above 1 the grains lift off)"))
+    tap_frequency: float = _spec_field(30.0, _positive(
+        "Hz", "tap: a tap is one cycle of a vertical sine of the box at this frequency"))
 
     def __post_init__(self):
         super().__post_init__()
+        if self.preparation != "tap":
+            for f in fields(self):
+                if f.name in TAP_FIELDS and getattr(self, f.name) != f.default:
+                    raise ConfigError(f"bed.{f.name} = {getattr(self, f.name)!r}: read by bed.preparation = "
+                                      f"'tap' only (it is {self.preparation!r})")
         if self.width < 10 * self.grain_diameter:
             raise ConfigError(f"bed.width = {self.width!r}: must be at least 10 grain diameters")
         if self.fill_depth < 5 * self.grain_diameter:
             raise ConfigError(f"bed.fill_depth = {self.fill_depth!r}: must be at least 5 grain diameters")
+
+    @property
+    def preparation_spec(self) -> "BedSpec":
+        """The spec the bed is made under: every contact at pour_friction ('same': this spec)."""
+        if self.pour_friction == "same":
+            return self
+        return dataclasses.replace(self, friction=self.pour_friction, wall_friction=self.pour_friction,
+                                   pour_friction="same")
 
     @property
     def min_grain_diameter(self) -> float:

@@ -36,11 +36,19 @@ def format_bed(stats: dict, source: str, cfg: Config) -> str:
     d = cfg.bed.grain_diameter
     lines = [f"bed ({source}):",
              f"  grains             {stats['n_grains']}",
-             f"  area fraction      {stats['area_fraction']:.4f}  (bulk, away from walls and surface)",
+             f"  area fraction      {stats['area_fraction']:.4f}  (bulk, 3 grain diameters from walls, floor and surface)",
+             f"  coordination       {stats['coordination']:.2f} contacts per grain, {stats['rattler_fraction']:.1%} rattlers "
+             "(bulk; fewer than 2 contacts)",
              f"  surface height     {stats['surface_height']:.5f} m  ({stats['surface_height'] / d:.1f} grain diameters)",
              f"  surface roughness  {stats['surface_roughness']:.2e} m  ({stats['surface_roughness'] / d:.2f} grain diameters, std)",
              f"  settling           {stats['settle_time']:.3f} s simulated, {stats['settle_wall_time']:.1f} s wall"
              + ("" if stats["settled"] else "  (NOT settled: max_settle_time ran out)")]
+    if "packing_fraction" in stats:
+        half, (upper, lower) = stats["packing_window"]["half_width/D_b"], stats["packing_window"]["depth/D_b"]
+        profile = stats["packing_profile"]
+        lines.append(f"  under the impact   {stats['packing_fraction']:.4f}  (+-{half:g} D_b, {upper:g}-{lower:g} D_b deep)")
+        lines.append("  against depth      " + "  ".join(f"{z:g}: {f:.3f}" for z, f in
+                                                     zip(profile["depth/D_b"], profile["area_fraction"])) + "  (D_b: fraction)")
     if "load_wall_time" in stats:
         lines.append(f"  loaded from cache  in {stats['load_wall_time']:.3f} s wall")
     return "\n".join(lines)

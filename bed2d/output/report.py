@@ -12,7 +12,7 @@ import json
 import math
 from pathlib import Path
 
-from ..analysis import PAPER_3D, AnalysisError, ForceLawResult
+from ..analysis import PAPER_3D, AnalysisError, ForceLawResult, mean_over_realizations
 from ..analysis.transient import DEFINITION as TRANSIENT_DEFINITION
 from ..analysis.trends import scatter_text
 from ..record import Run, atomic_write, nan_to_none
@@ -20,7 +20,9 @@ from ..spec import G
 
 
 def bed_summary(runs: list[Run]) -> dict:
-    """Bed numbers the analysis reports: mean area fraction over realizations, densities, friction ({} if no runs)."""
+    """Bed numbers the analysis reports: mean bulk area fraction over realizations, the packing under the
+    impact point, coordination and rattlers (mean, standard error, realizations), the preparation,
+    densities, friction ({} if no runs)."""
     if not runs:
         return {}
     fractions = {r.config.bed.seed: r.bed_stats.get("area_fraction") for r in runs}
@@ -28,9 +30,27 @@ def bed_summary(runs: list[Run]) -> dict:
     cfg = runs[0].config
     return {"area_fraction": sum(vals) / len(vals) if vals else None,
             "area_fraction_per_seed": fractions, "n_grains": runs[0].bed_stats.get("n_grains"),
+            **{key: over_realizations(runs, key) for key in ("packing_fraction", "coordination", "rattler_fraction")},
+            "preparation": cfg.bed.preparation, "pour_friction": cfg.bed.pour_friction,
             "grain_density": cfg.bed.grain_density, "projectile_density": cfg.projectile.density,
             "friction": cfg.bed.friction, "grain_diameter": cfg.bed.grain_diameter,
             "projectile_diameter_in_grains": cfg.projectile.diameter / cfg.bed.grain_diameter}
+
+
+def over_realizations(runs: list[Run], key: str) -> dict | None:
+    """Mean of bed_stats[key] over bed realizations (a bed's drops averaged first), its standard error
+    and the number of realizations; None where no run records it."""
+    have = [r for r in runs if r.bed_stats.get(key) is not None]
+    if not have:
+        return None
+    mean, se, n = mean_over_realizations([r.bed_stats[key] for r in have], [r.config.bed.seed for r in have])
+    return {"mean": mean, "se": se, "n_realizations": n}
+
+
+def packing_text(p: dict | None) -> str:
+    if not p:
+        return "not recorded"
+    return f"{p['mean']:.3f}" + (f" ± {p['se']:.3f}" if math.isfinite(p["se"]) else "")
 
 
 def excluded_runs(runs: list[Run]) -> list[dict]:
@@ -73,7 +93,8 @@ def summary_markdown(res: ForceLawResult, n_excluded: int = 0) -> str:
         f"{len(res.drops)} drops on {len(res.seeds)} bed realization(s) (seeds {res.seeds}); "
         f"projectile D_b = {D * 1e2:.2f} cm "
         f"({bed.get('projectile_diameter_in_grains', math.nan):.1f} grain diameters); "
-        f"bed area fraction {bed.get('area_fraction') or math.nan:.3f}; "
+        f"bed area fraction {bed.get('area_fraction') or math.nan:.3f} (bulk), "
+        f"{packing_text(bed.get('packing_fraction'))} under the impact point ({bed.get('preparation', 'pour')}); "
         f"acceleration: {res.options.acceleration}. Intervals: 68 % bootstrap over drops "
         f"({res.bootstrap['n_resamples']} resamples). T_c = sqrt(D_b/g) = {tc * 1e3:.1f} ms, "
         f"V_c = sqrt(g D_b) = {res.V_c:.3f} m/s.",

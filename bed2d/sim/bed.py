@@ -1,4 +1,4 @@
-"""Building a bed: pour polydisperse disks into the box and let them settle.
+"""Building a bed: pour polydisperse disks into the box and let them settle (and tap it, if asked).
 
 A :class:`Bed` is plain data (arrays of radii, positions and velocities, plus
 its statistics), so it can be cached, sent to another process, and rebuilt into
@@ -13,10 +13,11 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .geometry import POURED_AREA_FRACTION, bulk_area_fraction, surface_profile
+from .geometry import (CONTACT_GAP, POURED_AREA_FRACTION, RATTLER_CONTACTS, bulk_area_fraction, contact_numbers,
+                       surface_profile, window_profile)
 from ..progress import Progress
 from ..spec import BOX2D_FIELDS, PYMUNK_FIELDS, BedSpec, SolverSpec
-from .engine import make_engine
+from .engine import Engine, make_engine
 
 SETTLE_CHECK_EVERY = 100
 """Steps between checks of the fastest grain during settling."""
@@ -115,23 +116,23 @@ def max_speed(state: dict[str, np.ndarray]) -> float:
 
 
 def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
-    """Pour and settle a bed on solver.settle_engine: step until the fastest grain is slower than
-    spec.settle_speed."""
+    """Make a bed by spec.preparation on solver.settle_engine, every contact at spec.pour_friction: pour
+    and settle (step until the fastest grain is slower than spec.settle_speed); for 'tap', then tap the
+    box spec.taps times, settling again after each. Each settling gives up after spec.max_settle_time."""
     start = time.perf_counter()
     diameters, position, fall_time = poured_grains(spec)
-    engine = make_engine(solver.settle_engine, spec, solver, diameters / 2, position, settling=True)
+    engine = make_engine(solver.settle_engine, spec.preparation_spec, solver, diameters / 2, position,
+                         settling=True)
+    taps = spec.taps if spec.preparation == "tap" else 0
     n_max = int(math.ceil(spec.max_settle_time / solver.dt))
     progress = progress or Progress(None, quiet=True)
-    progress.start(f"settling {len(diameters)} grains", total=n_max, unit="step")
-    steps, settled = 0, False
-    while steps < n_max:
-        for _ in range(SETTLE_CHECK_EVERY):
-            engine.step(solver.dt)
-        steps += SETTLE_CHECK_EVERY
-        progress.update(SETTLE_CHECK_EVERY)
-        if steps * solver.dt > fall_time and max_speed(engine.read_grains()) < spec.settle_speed:
-            settled = True
-            break
+    progress.start(f"settling {len(diameters)} grains" + (f", {taps} taps" if taps else ""),
+                   total=n_max * (1 + taps), unit="step")
+    steps, settled = settle(engine, spec, solver.dt, n_max, fall_time, progress)
+    for _ in range(taps):
+        steps += tap(engine, spec, solver.dt)
+        more, ok = settle(engine, spec, solver.dt, n_max, 0.0, progress)
+        steps, settled = steps + more, settled and ok
     progress.close()
     state = engine.read_grains()
     bed = Bed(spec=spec, solver=solver, radius=diameters / 2, position=state["position"],
@@ -141,15 +142,47 @@ def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = Non
     return with_stats(bed)
 
 
+def settle(engine: Engine, spec: BedSpec, dt: float, n_max: int, after: float, progress: Progress) -> tuple[int, bool]:
+    """Step until the fastest grain is slower than spec.settle_speed, checked from ``after`` [s] on, at
+    most n_max steps; returns (steps, whether it settled)."""
+    steps = 0
+    while steps < n_max:
+        for _ in range(SETTLE_CHECK_EVERY):
+            engine.step(dt)
+        steps += SETTLE_CHECK_EVERY
+        progress.update(SETTLE_CHECK_EVERY)
+        if steps * dt > after and max_speed(engine.read_grains()) < spec.settle_speed:
+            return steps, True
+    return steps, False
+
+
+def tap(engine: Engine, spec: BedSpec, dt: float) -> int:
+    """One tap: the box moves through one cycle of a vertical sine of peak acceleration
+    tap_amplitude * g at tap_frequency. In the box's frame that is gravity g (1 + tap_amplitude
+    sin(2 pi f t)): it presses the grains down, then, where it falls below 0, lets them fly."""
+    n = max(1, round(1 / (spec.tap_frequency * dt)))
+    for k in range(n):
+        engine.set_gravity(spec.gravity * (1 + spec.tap_amplitude * math.sin(2 * math.pi * (k + 0.5) / n)))
+        engine.step(dt)
+    engine.set_gravity(spec.gravity)
+    return n
+
+
 def with_stats(bed: Bed) -> Bed:
-    """The bed with its statistics filled in (all lengths in m)."""
+    """The bed with its statistics filled in (all lengths in m): the bulk (3 grain diameters from walls,
+    floor and surface) area fraction, coordination number and fraction of rattlers."""
     spec = bed.spec
     x_grid, top = surface_profile(bed.position, bed.radius, spec.width, spec.grain_diameter)
     surface = float(np.median(top))
+    margin = 3 * spec.grain_diameter
+    contacts = contact_numbers(bed.position, bed.radius, CONTACT_GAP * spec.grain_diameter)
+    x, y = bed.position.T
+    bulk = (x > margin) & (x < spec.width - margin) & (y > margin) & (y < surface - margin)
     stats = {
         "n_grains": bed.n_grains,
-        "area_fraction": bulk_area_fraction(bed.position, bed.radius, spec.width, surface,
-                                            margin=3 * spec.grain_diameter),
+        "area_fraction": bulk_area_fraction(bed.position, bed.radius, spec.width, surface, margin=margin),
+        "coordination": float(contacts[bulk].mean()) if bulk.any() else math.nan,
+        "rattler_fraction": float((contacts[bulk] < RATTLER_CONTACTS).mean()) if bulk.any() else math.nan,
         "surface_height": surface,
         "surface_roughness": float(np.std(top)),
         "settle_time": bed.settle_time,
@@ -159,3 +192,24 @@ def with_stats(bed: Bed) -> Bed:
     }
     object.__setattr__(bed, "stats", stats)
     return bed
+
+
+IMPACT_WINDOW = (3.0, 0.25, 2.25)
+"""Where the packing under the impact point is measured: within this many D_b either side of it, between
+these two depths [D_b] below the surface (clear of the surface's roughness, down to the deepest stops)."""
+PROFILE_STEP = 0.25
+"""Depth bins [D_b] of the packing profile under the impact point."""
+
+
+def packing_under(bed: Bed, x0: float, diameter: float) -> dict:
+    """The area fraction under the impact point x0 [m] for a projectile of ``diameter`` D_b [m]: in
+    IMPACT_WINDOW, and its profile in PROFILE_STEP bins from the surface to 1 D_b above the floor."""
+    half, upper, lower = IMPACT_WINDOW
+    x_range = (max(0.0, x0 - half * diameter), min(bed.spec.width, x0 + half * diameter))
+    surface = bed.stats["surface_height"]
+    window = window_profile(bed.position, bed.radius, x_range, surface, [upper * diameter, lower * diameter])[0]
+    n_bins = max(1, int((surface / diameter - 1) / PROFILE_STEP))
+    depths = np.arange(n_bins + 1) * PROFILE_STEP * diameter
+    return {"packing_fraction": window, "packing_window": {"half_width/D_b": half, "depth/D_b": [upper, lower]},
+            "packing_profile": {"depth/D_b": (depths[:-1] / diameter + PROFILE_STEP / 2).tolist(),
+                                "area_fraction": window_profile(bed.position, bed.radius, x_range, surface, depths)}}

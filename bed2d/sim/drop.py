@@ -23,7 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .bed import Bed, settling_fields
+from .bed import Bed, packing_under, settling_fields
 from ..progress import Progress
 from ..record import Run, versions
 from ..spec import Config
@@ -187,7 +187,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
                       status=status, gravity=spec.gravity)
     wall = time.perf_counter() - wall_start
-    return Run(config=cfg, trajectory=traj, bed_stats=dict(bed.stats), wall_time=wall, steps=n,
+    packing = packing_under(bed, x0, cfg.projectile.diameter)
+    return Run(config=cfg, trajectory=traj, bed_stats={**bed.stats, **packing}, wall_time=wall, steps=n,
                iterations=engine.iterations, frozen_grains=most_frozen, peak_overlap=checker.peak_overlap,
                versions={**versions(), "simulator_source": drop_source()})
 

@@ -26,6 +26,9 @@ class Engine(Protocol):
     def step(self, dt: float) -> None:
         """Advance the world by dt [s]."""
 
+    def set_gravity(self, g: float) -> None:
+        """Gravity of the world [m/s^2, downward]: bed.gravity, or what a tapped box's frame feels."""
+
     def read_grains(self) -> dict[str, np.ndarray]:
         """position (n, 2) [m], velocity (n, 2) [m/s], angle (n,) [rad], angular_velocity (n,) [rad/s]."""
 

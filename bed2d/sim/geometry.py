@@ -1,4 +1,5 @@
-"""Geometry of a packing of disks: how many a poured bed holds, its surface profile and area fraction.
+"""Geometry of a packing of disks: how many a poured bed holds, its surface profile, its area fraction
+(in the bulk, in a window, against depth) and its contacts.
 
 numpy and scipy only.
 """
@@ -49,21 +50,57 @@ def surface_profile(position: np.ndarray, radius: np.ndarray, width: float, cell
 
 
 def bulk_area_fraction(position: np.ndarray, radius: np.ndarray, width: float, surface: float,
-                       margin: float, samples_per_diameter: int = 10) -> float:
-    """Fraction of the bulk covered by disks, sampled on a grid.
+                       margin: float) -> float:
+    """Fraction of the bulk covered by disks: the box less ``margin`` from the walls, the floor and the
+    surface."""
+    return area_fraction(position, radius, (margin, width - margin), (margin, surface - margin))
 
-    The bulk is the box less ``margin`` from the walls, the floor and the surface.
-    """
-    d = 2 * float(np.mean(radius))
-    step = d / samples_per_diameter
-    xs = np.arange(margin, width - margin, step)
-    ys = np.arange(margin, surface - margin, step)
-    if len(xs) == 0 or len(ys) == 0:
+
+GAUSS_NODES = np.polynomial.legendre.leggauss(64)
+"""Quadrature of a disk's chord across a window's edge (error under 1e-5 of its area)."""
+
+
+def area_fraction(position: np.ndarray, radius: np.ndarray, x_range, y_range) -> float:
+    """Fraction of the rectangle x_range x y_range [m] covered by the disks: each disk's area within it,
+    exact for those inside, by quadrature of the clipped chord for those across an edge (overlaps count
+    twice: rigid contacts overlap by under a hundredth of a diameter). NaN for an empty rectangle."""
+    (x0, x1), (y0, y1) = x_range, y_range
+    if not (x1 > x0 and y1 > y0):
         return float("nan")
-    gx, gy = np.meshgrid(xs, ys)
-    points = np.column_stack([gx.ravel(), gy.ravel()])
-    k = min(6, len(radius))
-    dist, idx = cKDTree(position).query(points, k=k)
-    dist, idx = dist.reshape(len(points), -1), idx.reshape(len(points), -1)
-    inside = (dist < radius[idx]).any(axis=1)
-    return float(inside.mean())
+    cx, cy = position[:, 0], position[:, 1]
+    near = (cx + radius > x0) & (cx - radius < x1) & (cy + radius > y0) & (cy - radius < y1)
+    cx, cy, r = cx[near], cy[near], radius[near]
+    inside = (cx - r >= x0) & (cx + r <= x1) & (cy - r >= y0) & (cy + r <= y1)
+    area = math.pi * float(np.sum(r[inside] ** 2))
+    cx, cy, r = cx[~inside], cy[~inside], r[~inside]
+    a, b = np.maximum(x0, cx - r), np.minimum(x1, cx + r)
+    nodes, weights = GAUSS_NODES
+    x = (a + b)[:, None] / 2 + (b - a)[:, None] / 2 * nodes
+    h = np.sqrt(np.clip(r[:, None] ** 2 - (x - cx[:, None]) ** 2, 0.0, None))
+    chord = np.clip(np.minimum(cy[:, None] + h, y1) - np.maximum(cy[:, None] - h, y0), 0.0, None)
+    area += float(np.sum((b - a) / 2 * (chord @ weights)))
+    return area / ((x1 - x0) * (y1 - y0))
+
+
+CONTACT_GAP = 1e-3
+"""Two disks touch when their gap is below this fraction of the mean grain diameter (every engine's beds)."""
+RATTLER_CONTACTS = 2
+"""A grain with fewer contacts than this carries no load (a rattler): a frictional disk needs two."""
+
+
+def contact_numbers(position: np.ndarray, radius: np.ndarray, gap: float) -> np.ndarray:
+    """Each disk's number of disks closer than ``gap`` [m] (walls and floor not counted)."""
+    tree = cKDTree(position)
+    pairs = tree.query_pairs(2 * radius.max() + gap, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros(len(radius), dtype=int)
+    i, j = pairs.T
+    apart = np.hypot(*(position[i] - position[j]).T) - radius[i] - radius[j]
+    touching = pairs[apart < gap]
+    return np.bincount(touching.ravel(), minlength=len(radius))
+
+
+def window_profile(position: np.ndarray, radius: np.ndarray, x_range, surface: float, depths) -> list[float]:
+    """Area fraction in x_range [m] between consecutive ``depths`` [m] below ``surface``."""
+    return [area_fraction(position, radius, x_range, (surface - lower, surface - upper))
+            for upper, lower in zip(depths[:-1], depths[1:])]

@@ -62,8 +62,6 @@ REST_CHECK = 5e-4
 to a whole number of records)."""
 DEM_SOURCE = source_digest(("soft_sphere.py",), Path(__file__).resolve().parent)
 """Digest of this module, which writes the DEM's scripts and reads its records: in the DEM folders' key."""
-CONTACT_GAP = 1e-3
-"""Two disks touch when their gap is below this fraction of the mean grain diameter (both engines)."""
 
 
 @dataclass(frozen=True)
@@ -389,7 +387,7 @@ def drop_dem(cfg: Config, model: SoftModel, bed_folder: Path, out: Path, ranks: 
     done = next(ln for ln in (work / "drop.log").read_text().splitlines() if ln.startswith("DONE")).split()
     traj = replace(traj, status="ok" if came_to_rest(traj, speed, cfg, model) else "time_limit", a_smooth=None)
     stats = {**bed.stats, "engine": ENGINE, "kn": model.kn, "kt": model.kt, "restitution": model.restitution,
-             "dem_dt": model.dt, "ranks": ranks, "coordination": coordination(bed)}
+             "dem_dt": model.dt, "ranks": ranks}
     (work / "settled.restart").unlink()
     Run(config=cfg, trajectory=traj, bed_stats=stats, wall_time=wall, steps=int(done[1])).save(out)
     return out
@@ -403,23 +401,8 @@ def box2d_config(cfg: Config) -> Config:
 def drop_bed2d(cfg: Config, out: Path) -> Path:
     bed, _ = bed2d.get_bed(cfg.bed, cfg.solver)
     run = bed2d.drop(bed, cfg)
-    run.bed_stats.update(engine=f"bed2d ({cfg.solver.engine})", coordination=coordination(bed))
+    run.bed_stats.update(engine=f"bed2d ({cfg.solver.engine})")
     return run.save(out)
-
-
-def coordination(bed: Bed) -> float:
-    """Mean contacts per grain in the bulk (3 grain diameters from walls, floor and surface)."""
-    d = bed.spec.grain_diameter
-    tree = cKDTree(bed.position)
-    pairs = tree.query_pairs(2 * bed.radius.max() + CONTACT_GAP * d, output_type="ndarray")
-    i, j = pairs.T
-    gap = np.hypot(*(bed.position[i] - bed.position[j]).T) - bed.radius[i] - bed.radius[j]
-    touching = pairs[gap < CONTACT_GAP * d]
-    count = np.bincount(touching.ravel(), minlength=bed.n_grains)
-    x, y = bed.position.T
-    margin = 3 * d
-    bulk = (x > margin) & (x < bed.spec.width - margin) & (y > margin) & (y < bed.stats["surface_height"] - margin)
-    return float(count[bulk].mean())
 
 
 def speed_label(speed: float) -> str:

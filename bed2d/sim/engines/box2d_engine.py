@@ -110,6 +110,9 @@ class Box2DEngine:
     def step(self, dt: float) -> None:
         self.world.step(dt, self.solver.substeps)
 
+    def set_gravity(self, g: float) -> None:
+        self.world.gravity = (0.0, -g / self.unit)
+
     def read_grains(self) -> dict[str, np.ndarray]:
         u = self.unit
         rot = self.bodies.get_rotations().astype(float)

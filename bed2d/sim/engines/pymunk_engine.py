@@ -48,6 +48,9 @@ class PymunkEngine:
         self._impulse[0] = self._impulse[1] = 0.0
         self.space.step(dt)
 
+    def set_gravity(self, g: float) -> None:
+        self.space.gravity = (0.0, -g)
+
     def read_grains(self) -> dict[str, np.ndarray]:
         return self.reader.read()
 

@@ -1,0 +1,137 @@
+"""Bed preparation (bed.preparation, bed.pour_friction, the taps) and the packing measured on a bed."""
+
+import dataclasses
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bed2d.sim import bed as bed_module
+from bed2d.sim.bed import build_bed, packing_under
+from bed2d.sim.engine import make_engine
+from bed2d.sim.geometry import area_fraction, contact_numbers
+from bed2d.spec import BedSpec, ConfigError, with_overrides
+from conftest import tiny_config
+
+
+@pytest.mark.parametrize("override, message", [
+    ("bed.preparation=shake", "bed.preparation = 'shake': must be 'pour' or 'tap'"),
+    ("bed.pour_friction=2.5", "bed.pour_friction = 2.5: must be in [0, 2]"),
+    ("bed.pour_friction=low", "bed.pour_friction = 'low': must be 'same' or a number"),
+    ("bed.taps=4", "bed.taps = 4: read by bed.preparation = 'tap' only (it is 'pour')"),
+    ("bed.tap_amplitude=3", "bed.tap_amplitude = 3.0: read by bed.preparation = 'tap' only (it is 'pour')"),
+])
+def test_bad_preparation_fields_are_one_line_errors(override, message):
+    with pytest.raises(ConfigError) as err:
+        with_overrides(tiny_config(), [override])
+    assert str(err.value) == message
+
+
+def test_tap_fields_have_rules_of_their_own():
+    with pytest.raises(ConfigError, match=r"bed.tap_amplitude = 0.0: must be > 0"):
+        BedSpec(preparation="tap", tap_amplitude=0)
+    with pytest.raises(ConfigError, match=r"bed.taps = 0: must be > 0"):
+        BedSpec(preparation="tap", taps=0)
+
+
+def test_the_pour_runs_at_pour_friction_and_the_drop_at_bed_friction(monkeypatch):
+    spec = BedSpec(pour_friction=0.1)
+    assert spec.preparation_spec.friction == spec.preparation_spec.wall_friction == 0.1
+    assert BedSpec().preparation_spec == BedSpec()      # 'same': the pour is today's, untouched
+    seen = []
+    monkeypatch.setattr(bed_module, "make_engine", lambda name, s, *a, **k: seen.append(s) or make_engine(name, s, *a, **k))
+    cfg = tiny_config(bed={"pour_friction": 0.1, "max_settle_time": 0.05})
+    bed = build_bed(cfg.bed, cfg.solver)
+    assert [s.friction for s in seen] == [0.1] and bed.spec.friction == 0.5   # the bed keeps its own spec
+
+
+def test_a_pour_at_the_bed_friction_is_the_default_pour_bit_for_bit():
+    cfg = tiny_config()
+    plain = build_bed(cfg.bed, cfg.solver)
+    same = build_bed(dataclasses.replace(cfg.bed, pour_friction=0.5), cfg.solver)
+    assert np.array_equal(plain.position, same.position)
+
+
+def test_lower_pour_friction_packs_denser_and_higher_looser():
+    cfg = tiny_config()
+    phi = {mu: build_bed(dataclasses.replace(cfg.bed, pour_friction=mu), cfg.solver).stats["area_fraction"]
+           for mu in (0.0, 2.0)}
+    default = build_bed(cfg.bed, cfg.solver).stats["area_fraction"]
+    assert phi[0.0] > default + 0.01 and phi[2.0] < default
+
+
+@pytest.mark.parametrize("engine", ["pymunk", "box2d"])
+def test_set_gravity_is_what_a_free_grain_falls_by(engine):
+    if engine == "box2d":
+        pytest.importorskip("pyb2d3")
+    cfg = tiny_config()
+    world = make_engine(engine, cfg.bed, cfg.solver, np.array([0.002]), np.array([[0.03, 0.02]]))
+    world.set_gravity(-4.0)    # a tapped box's frame falling faster than g: the grain rises
+    for _ in range(100):
+        world.step(1e-4)
+    assert world.read_grains()["velocity"][0, 1] == pytest.approx(4.0 * 0.01, rel=1e-3)
+
+
+def test_a_tap_is_one_cycle_of_the_box_and_the_bed_settles_after_each(monkeypatch):
+    cfg = tiny_config(bed={"preparation": "tap", "taps": 3, "tap_frequency": 50.0, "tap_amplitude": 2.0})
+    gravities = []
+    real = make_engine
+
+    def spy(*a, **k):
+        world = real(*a, **k)
+        set_gravity = world.set_gravity
+        world.set_gravity = lambda g: gravities.append(g) or set_gravity(g)
+        return world
+    monkeypatch.setattr(bed_module, "make_engine", spy)
+    bed = build_bed(cfg.bed, cfg.solver)
+    per_tap = round(1 / (50.0 * cfg.solver.dt)) + 1            # the cycle, then gravity restored
+    assert len(gravities) == 3 * per_tap and gravities[-1] == cfg.bed.gravity
+    g = np.array(gravities[:per_tap - 1]) / cfg.bed.gravity - 1
+    assert g.max() == pytest.approx(2.0, rel=0.01) and g.min() == pytest.approx(-2.0, rel=0.01)
+    assert bed.settled and bed.stats["max_grain_speed"] < cfg.bed.settle_speed
+
+
+def test_area_fraction_of_known_disks():
+    r = 0.001
+    one = area_fraction(np.array([[0.005, 0.005]]), np.array([r]), (0.0, 0.01), (0.0, 0.01))
+    assert one == pytest.approx(math.pi * r * r / 1e-4, rel=1e-9)
+    half = area_fraction(np.array([[0.005, 0.005]]), np.array([r]), (0.005, 0.01), (0.0, 0.01))
+    assert half == pytest.approx(math.pi * r * r / 2 / 0.5e-4, rel=1e-5)      # a disk cut by the edge
+    # a square lattice of touching disks, in a window of whole cells whose edges cut disks: pi/4
+    xy = np.array([(x, y) for x in np.arange(r, 0.02, 2 * r) for y in np.arange(r, 0.02, 2 * r)])
+    assert area_fraction(xy, np.full(len(xy), r), (0.002, 0.018), (0.003, 0.017)) == pytest.approx(math.pi / 4, rel=1e-5)
+    assert math.isnan(area_fraction(xy, np.full(len(xy), r), (0.01, 0.01), (0.0, 0.01)))
+
+
+def test_contacts_count_touching_disks_only():
+    r = np.full(4, 0.001)
+    xy = np.array([[0.0, 0.0], [0.002, 0.0], [0.004, 0.0], [0.0105, 0.0]])  # a row of 3 and one apart
+    assert contact_numbers(xy, r, 1e-6).tolist() == [1, 2, 1, 0]
+
+
+def test_the_packing_under_the_impact_point_and_its_profile(tiny, tiny_bed):
+    s = tiny_bed.stats
+    assert 3 < s["coordination"] < 5 and 0 <= s["rattler_fraction"] < 0.1
+    p = packing_under(tiny_bed, tiny.bed.width / 2, tiny.projectile.diameter)
+    profile = p["packing_profile"]
+    assert 0.7 < p["packing_fraction"] < 0.9 and p["packing_window"] == {"half_width/D_b": 3.0, "depth/D_b": [0.25, 2.25]}
+    assert np.allclose(np.diff(profile["depth/D_b"]), 0.25) and len(profile["area_fraction"]) == len(profile["depth/D_b"])
+    # the window's fraction is the mean of the profile's bins it covers (equal bins), to sampling error
+    inside = [f for z, f in zip(profile["depth/D_b"], profile["area_fraction"]) if 0.25 < z < 2.25]
+    assert p["packing_fraction"] == pytest.approx(np.mean(inside), abs=0.01)
+
+
+def test_a_run_and_the_bed_command_report_the_packing(tiny_runs, tmp_path, cache_dir):
+    run = next(iter(tiny_runs.values()))
+    saved = json.loads((run.save(tmp_path / "run") / "run.json").read_text())["bed"]
+    assert 0.7 < saved["packing_fraction"] < 0.9 and "coordination" in saved and "packing_profile" in saved
+    out = subprocess.run([sys.executable, "-m", "bed2d", "bed", "--set", "bed.grain_diameter=0.004",
+                          "--set", "bed.width=0.06", "--set", "bed.fill_depth=0.03", "--set", "projectile.diameter=0.012",
+                          "--set", "bed.max_settle_time=1.5"],
+                         capture_output=True, text=True, env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)})
+    assert out.returncode == 0, out.stderr
+    assert "under the impact" in out.stdout and "coordination" in out.stdout and "rattlers" in out.stdout
