@@ -135,7 +135,7 @@ def cmd_animate(args) -> int:
     path = check_gif_path(args.out)
     options = _gif_args(args, cfg)
     from .execution.pipelines import animate_drop
-    bed, _ = _bed(args, cfg)
+    bed, _, cfg = _bed(args, cfg)
     run, info = animate_drop(bed, cfg, path, args.frame_interval, options, progress=_progress(args))
     print(format_run(run))
     print(format_gif(path, info))
@@ -355,11 +355,15 @@ def check_engines(cfg: Config) -> None:
 
 
 def _bed(args, cfg: Config):
+    """The bed of cfg, where it came from, and cfg with a packing target resolved (its pour friction)."""
     from .sim.cache import get_bed
+    from .sim.packing import resolve_packing
     check_engines(cfg)
     check_bed_size(cfg, args.force)
-    return get_bed(cfg.bed, cfg.solver, cache_dir=args.cache_dir, use_cache=not args.no_cache,
-                   progress=_progress(args))
+    cfg = resolve_packing(cfg, args.cache_dir, _progress(args))
+    bed, source = get_bed(cfg.bed, cfg.solver, cache_dir=args.cache_dir, use_cache=not args.no_cache,
+                          progress=_progress(args))
+    return bed, source, cfg
 
 
 def cmd_config(args) -> int:
@@ -369,7 +373,7 @@ def cmd_config(args) -> int:
 
 def cmd_bed(args) -> int:
     cfg = config_from_args(args)
-    bed, source = _bed(args, cfg)
+    bed, source, cfg = _bed(args, cfg)
     from .sim.bed import packing_under
     from .sim.drop import impact_setup
     packing = packing_under(bed, impact_setup(bed, cfg)[0], cfg.projectile.diameter)
@@ -380,7 +384,7 @@ def cmd_bed(args) -> int:
 def cmd_drop(args) -> int:
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
-    bed, _ = _bed(args, cfg)
+    bed, _, cfg = _bed(args, cfg)
     if args.gif:
         from .execution.pipelines import animate_drop
         options = _gif_args(args, cfg)

@@ -25,13 +25,14 @@ from typing import Any
 
 import tomli_w
 
+from .spec_fields import AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field
+
 G = 9.81
 """Earth's gravitational acceleration [m/s^2]: the default of bed.gravity."""
 
 # pymunk's collision_bias is exp(-1/tau); below this tau it underflows to 0.
 MIN_OVERLAP_RELAXATION_TIME = 1.0 / 700.0
 
-AUTO = "auto"
 DROP_ITERATIONS_PER_LAYER = 60 / 36
 """Solver iterations per grain layer of the pile that the drop needs: 60 converge the default's 36 layers
 (doubling them changes nothing), while a pile of 72 needs more than 60 (docs/validation.md, section 1)."""
@@ -52,66 +53,6 @@ def drop_iterations_rule(bed: "BedSpec") -> int:
     """
     tens = math.ceil(round(grain_layers(bed) * DROP_ITERATIONS_PER_LAYER / 10, 9))
     return max(MIN_DROP_ITERATIONS, 10 * tens)
-
-
-class ConfigError(ValueError):
-    """A configuration value breaks its rule. str() is one line."""
-
-
-def _rule(unit: str, rule: str, check, doc: str, kind: type = float):
-    return {"unit": unit, "rule": rule, "check": check, "doc": doc, "kind": kind}
-
-
-def _positive(unit, doc, kind=float):
-    return _rule(unit, "must be > 0", lambda x: x > 0, doc, kind)
-
-
-def _non_negative(unit, doc, kind=float):
-    return _rule(unit, "must be >= 0", lambda x: x >= 0, doc, kind)
-
-
-def _fraction(doc, lo_open=False):
-    if lo_open:
-        return _rule("1", "must be in (0, 1)", lambda x: 0 < x < 1, doc)
-    return _rule("1", "must be in [0, 1)", lambda x: 0 <= x < 1, doc)
-
-
-def _spec_field(default, meta):
-    return field(default=default, metadata=meta)
-
-
-class _Spec:
-    """Shared validation: type and rule of every field, from its metadata."""
-
-    SECTION = ""
-
-    def __post_init__(self):
-        for f in fields(self):
-            meta = f.metadata
-            value = getattr(self, f.name)
-            name = f"{self.SECTION}.{f.name}"
-            kind = meta.get("kind", float)
-            literal = AUTO if meta.get("auto") is True else meta.get("auto")
-            if literal and value == literal:
-                continue
-            if kind is str:
-                if not isinstance(value, str) or not meta["check"](value):
-                    raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"{name} = {value!r}: must be {literal!r} or a number" if literal
-                                  else f"{name} = {value!r}: must be a number")
-            if kind is int:
-                if not (math.isfinite(value) and float(value).is_integer()):
-                    raise ConfigError(f"{name} = {value!r}: must be a whole number")
-                value = int(value)
-            else:
-                if not math.isfinite(value):
-                    raise ConfigError(f"{name} = {value!r}: must be finite")
-                value = float(value)
-            object.__setattr__(self, f.name, value)
-            if not meta["check"](value):
-                raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
 
 
 PREPARATIONS = ("pour", "tap")
@@ -168,6 +109,10 @@ class BedSpec(_Spec):
         "1", "must be in [0, 2]", lambda x: 0 <= x <= 2,
         "friction of every contact while the bed is made ('same': bed.friction and bed.wall_friction); "
         "lower packs denser, higher looser; the drop always runs at bed.friction"), "auto": "same"})
+    packing_fraction: float | str = _spec_field("none", {**_rule(
+        "1", "must be in (0, 1)", lambda x: 0 < x < 1,
+        "target area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), reached within 0.002 by "
+        "choosing bed.pour_friction for each bed ('none': what the preparation gives)"), "auto": "none"})
     taps: int = _spec_field(10, _positive("", "tap: number of taps", int))
     tap_amplitude: float = _spec_field(2.0, _positive(
         "g", "tap: peak acceleration of the box in a tap, in units of bed.gravity (above 1 the grains lift off)"))
@@ -176,6 +121,9 @@ class BedSpec(_Spec):
 
     def __post_init__(self):
         super().__post_init__()
+        if self.packing_fraction != "none" and self.preparation != "pour":
+            raise ConfigError(f"bed.packing_fraction = {self.packing_fraction!r}: reached by the pour friction, so "
+                              f"bed.preparation must be 'pour' (it is {self.preparation!r})")
         if self.preparation != "tap":
             for f in fields(self):
                 if f.name in TAP_FIELDS and getattr(self, f.name) != f.default:

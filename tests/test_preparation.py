@@ -135,3 +135,32 @@ def test_a_run_and_the_bed_command_report_the_packing(tiny_runs, tmp_path, cache
                          capture_output=True, text=True, env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)})
     assert out.returncode == 0, out.stderr
     assert "under the impact" in out.stdout and "coordination" in out.stdout and "rattlers" in out.stdout
+
+
+def test_a_packing_target_is_reached_by_the_pour_friction_and_the_search_is_kept(tmp_path, monkeypatch):
+    from bed2d.sim import packing
+    from bed2d.sim.cache import get_bed
+    cfg = tiny_config(bed={"packing_fraction": 0.80})
+    with pytest.raises(ConfigError, match="not chosen yet"):
+        build_bed(cfg.bed, cfg.solver)
+    resolved = packing.resolve_packing(cfg, tmp_path)
+    mu = resolved.bed.pour_friction
+    assert 0 < mu < 2 and resolved.bed.packing_fraction == 0.80
+    bed, source = get_bed(resolved.bed, resolved.solver, tmp_path)
+    reached = packing_under(bed, cfg.bed.width / 2, cfg.projectile.diameter)["packing_fraction"]
+    assert source == "cache" and abs(reached - 0.80) <= packing.PACKING_TOLERANCE
+    monkeypatch.setattr(packing, "get_bed", lambda *a, **k: pytest.fail("the search was not kept"))
+    assert packing.resolve_packing(cfg, tmp_path) == resolved
+
+
+def test_an_unreachable_packing_target_exits_2_naming_the_range(tmp_path):
+    args = ["--set", "bed.grain_diameter=0.004", "--set", "bed.width=0.06", "--set", "bed.fill_depth=0.03",
+            "--set", "projectile.diameter=0.012", "--set", "bed.max_settle_time=1.5", "--set", "bed.packing_fraction=0.95"]
+    out = subprocess.run([sys.executable, "-m", "bed2d", "bed", *args], capture_output=True, text=True,
+                         env={**os.environ, "BED2D_CACHE_DIR": str(tmp_path)})
+    assert out.returncode == 2
+    line = out.stderr.strip().splitlines()[-1]
+    assert line.startswith("bed2d: error: bed.packing_fraction = 0.95: bed seed 1 reaches 0.")
+    assert line.endswith("under the impact point (bed.pour_friction 2 to 0)")
+    with pytest.raises(ConfigError, match="bed.preparation must be 'pour'"):
+        BedSpec(packing_fraction=0.8, preparation="tap")

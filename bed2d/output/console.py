@@ -43,6 +43,13 @@ def format_bed(stats: dict, source: str, cfg: Config) -> str:
              f"  surface roughness  {stats['surface_roughness']:.2e} m  ({stats['surface_roughness'] / d:.2f} grain diameters, std)",
              f"  settling           {stats['settle_time']:.3f} s simulated, {stats['settle_wall_time']:.1f} s wall"
              + ("" if stats["settled"] else "  (NOT settled: max_settle_time ran out)")]
+    bed = cfg.bed
+    made = "pour" if bed.pour_friction == "same" else f"pour at friction {bed.pour_friction:.4g}"
+    if bed.preparation == "tap":
+        made += f", then {bed.taps} taps of {bed.tap_amplitude:g} g at {bed.tap_frequency:g} Hz"
+    if bed.packing_fraction != "none":
+        made += f"  (to reach {bed.packing_fraction:g} under the impact point)"
+    lines.append(f"  preparation        {made}")
     if "packing_fraction" in stats:
         half, (upper, lower) = stats["packing_window"]["half_width/D_b"], stats["packing_window"]["depth/D_b"]
         profile = stats["packing_profile"]

@@ -16,7 +16,7 @@ import numpy as np
 from .geometry import (CONTACT_GAP, POURED_AREA_FRACTION, RATTLER_CONTACTS, bulk_area_fraction, contact_numbers,
                        surface_profile, window_profile)
 from ..progress import Progress
-from ..spec import BOX2D_FIELDS, PYMUNK_FIELDS, BedSpec, SolverSpec
+from ..spec import BOX2D_FIELDS, PYMUNK_FIELDS, BedSpec, ConfigError, SolverSpec
 from .engine import Engine, make_engine
 
 SETTLE_CHECK_EVERY = 100
@@ -119,6 +119,9 @@ def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = Non
     """Make a bed by spec.preparation on solver.settle_engine, every contact at spec.pour_friction: pour
     and settle (step until the fastest grain is slower than spec.settle_speed); for 'tap', then tap the
     box spec.taps times, settling again after each. Each settling gives up after spec.max_settle_time."""
+    if spec.packing_fraction != "none" and spec.pour_friction == "same":
+        raise ConfigError(f"bed.packing_fraction = {spec.packing_fraction!r}: the pour friction that reaches it is "
+                          "not chosen yet (bed2d.sim.packing.resolve_packing chooses it)")
     start = time.perf_counter()
     diameters, position, fall_time = poured_grains(spec)
     engine = make_engine(solver.settle_engine, spec.preparation_spec, solver, diameters / 2, position,
