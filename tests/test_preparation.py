@@ -164,3 +164,20 @@ def test_an_unreachable_packing_target_exits_2_naming_the_range(tmp_path):
     assert line.endswith("under the impact point (bed.pour_friction 2 to 0)")
     with pytest.raises(ConfigError, match="bed.preparation must be 'pour'"):
         BedSpec(packing_fraction=0.8, preparation="tap")
+
+
+def test_a_sweep_reaches_the_target_on_each_bed_and_analyses_them_as_one_experiment(tmp_path):
+    from bed2d.analysis.drops import experiment_of
+    from bed2d.execution.sweep import run_drops
+    from bed2d.sim import packing
+    base = tiny_config(bed={"packing_fraction": 0.80}, drop={"height": 0.02, "max_time": 0.05})
+    configs = [base.replace(bed={"seed": s}) for s in (1, 2)]
+    result = run_drops(configs, tmp_path / "sweep", workers=1, cache_dir=tmp_path / "cache")
+    runs = sorted(result.runs, key=lambda r: r.config.bed.seed)
+    assert [r.config.bed.seed for r in runs] == [1, 2]
+    for run in runs:
+        assert run.config.bed.pour_friction != "same" and run.config.bed.packing_fraction == 0.80
+        assert abs(run.bed_stats["packing_fraction"] - 0.80) <= packing.PACKING_TOLERANCE
+    assert runs[0].config.bed.pour_friction != runs[1].config.bed.pour_friction   # each bed its own search
+    assert experiment_of(runs[0].config) == experiment_of(runs[1].config)
+    assert run_drops(configs, tmp_path / "sweep", workers=1, cache_dir=tmp_path / "cache").computed == 0

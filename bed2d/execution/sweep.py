@@ -234,6 +234,7 @@ def run_drops(configs: list[Config], out: str | Path, workers: int | None = None
         local = min(workers or default_workers(), len(todo))  # no more processes than drops
         with open_backend(None if scheduler else local, scheduler) as backend:
             backend_name = backend.name
+            todo = resolve_targets(todo, backend, cache_dir, progress)
             beds = prepare_beds(list(todo.values()), backend, cache_dir, progress, use_cache)
             progress.start(f"drops ({backend.name})", total=len(todo), unit="drop")
             tasks = {key: (simulate, cfg, beds[_bed_id(cfg)]) for key, cfg in todo.items()}
@@ -294,6 +295,24 @@ def simulate(cfg: Config, bed) -> Run | str:
 def _bed_id(cfg: Config) -> str:
     from ..sim.cache import cache_key
     return cache_key(cfg.bed, cfg.solver)
+
+
+def resolve_targets(todo: dict, backend, cache_dir, progress: Progress) -> dict:
+    """The configurations with each packing target resolved (bed2d.sim.packing), one search per bed and
+    impact point, run by the workers; the run keys stay those of the targets."""
+    from ..sim.packing import resolve_packing, search_key
+    pending = {c for c in todo.values() if c.bed.packing_fraction != "none" and c.bed.pour_friction == "same"}
+    if not pending:
+        return todo
+    window = {c: search_key(c, c.bed.width / 2 + c.projectile.x_offset, c.projectile.diameter) for c in pending}
+    searches = {window[c]: c for c in pending}
+    progress.start(f"reaching bed.packing_fraction on {len(searches)} bed(s)", total=len(searches), unit="bed")
+    found = {}
+    for sk, fut in completed(backend.executor, {sk: (resolve_packing, c, cache_dir) for sk, c in searches.items()}):
+        found[sk] = fut.result().bed.pour_friction
+        progress.update(1)
+    progress.close()
+    return {k: c.replace(bed={"pour_friction": found[window[c]]}) if c in pending else c for k, c in todo.items()}
 
 
 def prepare_beds(configs: list[Config], backend, cache_dir, progress: Progress, use_cache: bool = True) -> dict:
