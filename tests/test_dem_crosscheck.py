@@ -123,6 +123,7 @@ def test_a_short_crosscheck_runs_end_to_end_and_repeats_itself(tmp_path, cache_d
     tables = []
     for name in ("a", "b"):
         stdout, rows = _crosscheck(tmp_path / name, env)
+        assert str(tmp_path / name) in stdout                  # it says where its output is
         assert [r["engine"] for r in rows] == ["bed2d", "lammps"] and {r["status"] for r in rows} == {"ok"}
         assert list(rows[0]) == ["engine", "seed", "impact_speed", "status", "final_depth", "stop_time",
                                  "peak_decel", "wall_time"]

@@ -10,6 +10,8 @@ import pytest
 
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_"))
+OWN_TESTS = {"scaling.py": "test_scaling.py", "dem_crosscheck.py": "test_dem_crosscheck.py"}
+"""Scripts whose --quick run is a test of its own (which also checks what they print): not run twice."""
 
 
 def test_there_are_quick_experiments_and_each_is_short():
@@ -19,7 +21,7 @@ def test_there_are_quick_experiments_and_each_is_short():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("script", [p for p in SCRIPTS if p.name not in OWN_TESTS], ids=lambda p: p.stem)
 def test_script_runs_quick(script, tmp_path, cache_dir):
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     proc = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], capture_output=True,

@@ -172,6 +172,7 @@ def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_di
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--quick", "--controls", "density",
                            "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    assert str(tmp_path) in proc.stdout and "Traceback" not in proc.stderr   # it says where its output is
     rows = list(csv.DictReader((tmp_path / "scaling.csv").open()))
     assert [float(r["value"]) for r in rows] == list(CONTROLS["density"].quick_values)
     assert all(int(r["n_drops"]) == 12 and int(r["n_beds"]) == 3 for r in rows)
