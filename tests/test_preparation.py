@@ -1,11 +1,13 @@
 """Bed preparation (bed.preparation, bed.pour_friction, the taps) and the packing measured on a bed."""
 
+import csv
 import dataclasses
 import json
 import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -181,3 +183,16 @@ def test_a_sweep_reaches_the_target_on_each_bed_and_analyses_them_as_one_experim
     assert runs[0].config.bed.pour_friction != runs[1].config.bed.pour_friction   # each bed its own search
     assert experiment_of(runs[0].config) == experiment_of(runs[1].config)
     assert run_drops(configs, tmp_path / "sweep", workers=1, cache_dir=tmp_path / "cache").computed == 0
+
+
+@pytest.mark.slow
+def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache_dir):
+    script = Path(__file__).parents[1] / "experiments" / "studies" / "fill_depth.py"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], capture_output=True,
+                          text=True, env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "fill_depth.csv").open()))
+    assert [(r["fill"], r["seed"]) for r in rows] == [("default", "1"), ("default", "2"), ("x2", "1"), ("x2", "2")]
+    assert {float(r["fill_depth"]) for r in rows} == {0.03, 0.06}
+    assert all(abs(float(r["packing_fraction"]) - 0.80) <= 0.002 for r in rows)
+    assert "deep / default final depth" in proc.stdout and str(tmp_path) in proc.stdout

@@ -1,0 +1,57 @@
+"""The packing study's parts (experiments/packing.py): the protocols' reach, and the sweeps at target packings."""
+
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from scaling_laws.study import Control, relative_cost, run_setting, setting_config, write_csv
+
+from bed2d import Config, get_bed
+from bed2d.analysis import AnalysisOptions, mean_over_realizations
+from bed2d.execution.sweep import SweepSpec
+from bed2d.sim.bed import packing_under
+
+RANGE = {**{f"pour_friction-{mu:g}": {"pour_friction": mu} for mu in (0.0, 0.1, 0.2, 0.5, 1.0, 2.0)},
+         "tap-10x2g": {"preparation": "tap", "taps": 10, "tap_amplitude": 2.0}}
+PACKING = Control("packing", "phi", (0.79, 0.81, 0.83, 0.84), (0.77, 0.80),
+                  lambda cfg, x: cfg.replace(bed={"packing_fraction": x}), {})
+
+
+def measure(name: str, cfg: Config) -> dict:
+    """One bed of the range: its packing under the impact point and in the bulk."""
+    bed, _ = get_bed(cfg.bed, cfg.solver)
+    p = packing_under(bed, cfg.bed.width / 2 + cfg.projectile.x_offset, cfg.projectile.diameter)
+    return {"protocol": name, "seed": cfg.bed.seed, "packing_fraction": p["packing_fraction"],
+            "bulk_area_fraction": bed.stats["area_fraction"],
+            **{k: bed.stats[k] for k in ("coordination", "rattler_fraction", "settle_time", "settled")}}
+
+
+def reach(base: Config, seeds, workers: int, out: Path) -> int:
+    jobs = [(name, base.replace(bed={**change, "seed": s})) for name, change in RANGE.items() for s in seeds]
+    with ProcessPoolExecutor(workers) as pool:
+        rows = list(pool.map(measure, *zip(*jobs)))
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "range.csv", rows)
+    for name in RANGE:
+        mine = [r for r in rows if r["protocol"] == name]
+        phi, se, n = mean_over_realizations([r["packing_fraction"] for r in mine], [r["seed"] for r in mine])
+        print(f"{name:18s} under the impact point {phi:.4f} +- {se:.4f} ({n} beds), bulk "
+              f"{sum(r['bulk_area_fraction'] for r in mine) / len(mine):.4f}")
+    print(f"wrote {out / 'range.csv'}")
+    return 0
+
+
+def study(base: Config, packings, spec: SweepSpec, args) -> list[dict]:
+    options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
+    rows = []
+    for phi in packings:
+        cfg = setting_config(base, PACKING, phi, spec.max_speed, box_rules=not args.quick)
+        print(f"packing-{phi:g}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {len(spec.configs(cfg))}"
+              f" drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops and the searches")
+        if args.plan:
+            continue
+        row, runs = run_setting(cfg, spec, args.out / f"packing-{phi:g}", options, box_rules=not args.quick,
+                                workers=args.workers)
+        phi_reached, phi_se, _ = mean_over_realizations([r.bed_stats["packing_fraction"] for r in runs],
+                                                        [r.config.bed.seed for r in runs])
+        rows.append({"target": phi, "packing_fraction": phi_reached, "packing_fraction_se": phi_se, **row})
+    return rows
