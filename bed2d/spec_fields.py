@@ -12,6 +12,8 @@ AUTO = "auto"
 class ConfigError(ValueError):
     """A configuration value breaks its rule. str() is one line."""
 
+    __module__ = "bed2d.spec"  # where users import it from (tracebacks, pickles)
+
 
 def _rule(unit: str, rule: str, check, doc: str, kind: type = float):
     return {"unit": unit, "rule": rule, "check": check, "doc": doc, "kind": kind}
