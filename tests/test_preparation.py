@@ -196,3 +196,11 @@ def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache
     assert {float(r["fill_depth"]) for r in rows} == {0.03, 0.06}
     assert all(abs(float(r["packing_fraction"]) - 0.80) <= 0.002 for r in rows)
     assert "deep / default final depth" in proc.stdout and str(tmp_path) in proc.stdout
+
+
+@pytest.mark.slow
+def test_the_impact_gif_reaches_the_target_too(tmp_path):
+    from bed2d.execution.pipelines import impact_gif
+    cfg = tiny_config(bed={"packing_fraction": 0.80}, drop={"height": 0.02, "max_time": 0.05})
+    assert impact_gif(cfg, tmp_path / "impact.gif", cache_dir=tmp_path / "cache").stat().st_size > 0
+    assert list((tmp_path / "cache").glob("packing-*.json"))      # the search it made is kept

@@ -134,6 +134,8 @@ def animate_drop(bed, cfg: Config, path: str | Path, interval: float | None = No
 def impact_gif(cfg: Config, path: Path, cache_dir=None, progress=None, use_cache: bool = True) -> Path:
     """An animated GIF of the drop ``cfg`` (its bed from the cache unless use_cache is False)."""
     from ..sim.cache import get_bed
+    from ..sim.packing import resolve_packing
+    cfg = resolve_packing(cfg, cache_dir, progress)
     bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir, use_cache=use_cache, progress=progress)
     animate_drop(bed, cfg, path, progress=progress)
     return path
