@@ -113,6 +113,10 @@ class BedSpec(_Spec):
         "1", "must be in (0, 1)", lambda x: 0 < x < 1,
         "target area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), reached within 0.002 by "
         "choosing bed.pour_friction for each bed ('none': what the preparation gives)"), "auto": "none"})
+    pour_drag: float = _spec_field(0.0, _non_negative(
+        "1/s", "a viscous drag rate on every grain while it is poured (a slow deposition, as through a fluid: "
+        "looser), removed, and the bed settled again, before the drop; the grains sink at gravity/pour_drag, "
+        "at least 10 x settle_speed (0: none)"))
     taps: int = _spec_field(10, _positive("", "tap: number of taps", int))
     tap_amplitude: float = _spec_field(2.0, _positive(
         "g", "tap: peak acceleration of the box in a tap, in units of bed.gravity (above 1 the grains lift off)"))
@@ -124,6 +128,10 @@ class BedSpec(_Spec):
         if self.packing_fraction != "none" and self.preparation != "pour":
             raise ConfigError(f"bed.packing_fraction = {self.packing_fraction!r}: reached by the pour friction, so "
                               f"bed.preparation must be 'pour' (it is {self.preparation!r})")
+        if self.pour_drag > 0 and self.gravity / self.pour_drag < 10 * self.settle_speed:
+            raise ConfigError(f"bed.pour_drag = {self.pour_drag!r}: the grains would sink at gravity/pour_drag = "
+                              f"{self.gravity / self.pour_drag:.3g} m/s, below 10 x bed.settle_speed "
+                              f"(at most {self.gravity / (10 * self.settle_speed):.4g} 1/s)")
         if self.preparation != "tap":
             for f in fields(self):
                 if f.name in TAP_FIELDS and getattr(self, f.name) != f.default:

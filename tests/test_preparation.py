@@ -204,3 +204,34 @@ def test_the_impact_gif_reaches_the_target_too(tmp_path):
     cfg = tiny_config(bed={"packing_fraction": 0.80}, drop={"height": 0.02, "max_time": 0.05})
     assert impact_gif(cfg, tmp_path / "impact.gif", cache_dir=tmp_path / "cache").stat().st_size > 0
     assert list((tmp_path / "cache").glob("packing-*.json"))      # the search it made is kept
+
+
+def test_a_slow_deposition_settles_under_its_drag_then_again_without_it(monkeypatch):
+    cfg = tiny_config()
+    with pytest.raises(ConfigError, match=r"bed.pour_drag = 200.0: the grains would sink at gravity/pour_drag"):
+        BedSpec(pour_drag=200.0)
+    drags, real = [], make_engine
+
+    def spy(*a, **k):
+        world = real(*a, **k)
+        set_drag = world.set_drag
+        world.set_drag = lambda rate: drags.append(rate) or set_drag(rate)
+        return world
+    monkeypatch.setattr(bed_module, "make_engine", spy)
+    slow = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0, pour_friction=2.0), cfg.solver)
+    assert drags == [90.0, 0.0] and slow.settled   # how loose it packs: experiments/packing.py --range
+    assert slow.settle_time > build_bed(cfg.bed, cfg.solver).settle_time          # it sank slowly
+
+
+@pytest.mark.parametrize("engine", ["pymunk", "box2d"])
+def test_set_drag_slows_a_free_grain_exponentially(engine):
+    if engine == "box2d":
+        pytest.importorskip("pyb2d3")
+    cfg = tiny_config()
+    world = make_engine(engine, cfg.bed, cfg.solver, np.array([0.002]), np.array([[0.03, 0.02]]),
+                        velocity=np.array([[0.5, 0.0]]))
+    world.set_gravity(0.0)
+    world.set_drag(50.0)
+    for _ in range(200):
+        world.step(1e-4)
+    assert world.read_grains()["velocity"][0, 0] == pytest.approx(0.5 * math.exp(-50.0 * 0.02), rel=0.02)

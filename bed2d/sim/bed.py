@@ -117,8 +117,9 @@ def max_speed(state: dict[str, np.ndarray]) -> float:
 
 def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
     """Make a bed by spec.preparation on solver.settle_engine, every contact at spec.pour_friction: pour
-    and settle (step until the fastest grain is slower than spec.settle_speed); for 'tap', then tap the
-    box spec.taps times, settling again after each. Each settling gives up after spec.max_settle_time."""
+    and settle (step until the fastest grain is slower than spec.settle_speed; under spec.pour_drag, if
+    any, then again without it); for 'tap', then tap the box spec.taps times, settling again after each.
+    Each settling gives up after spec.max_settle_time."""
     if spec.packing_fraction != "none" and spec.pour_friction == "same":
         raise ConfigError(f"bed.packing_fraction = {spec.packing_fraction!r}: the pour friction that reaches it is "
                           "not chosen yet (bed2d.sim.packing.resolve_packing chooses it)")
@@ -131,7 +132,14 @@ def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = Non
     progress = progress or Progress(None, quiet=True)
     progress.start(f"settling {len(diameters)} grains" + (f", {taps} taps" if taps else ""),
                    total=n_max * (1 + taps), unit="step")
-    steps, settled = settle(engine, spec, solver.dt, n_max, fall_time, progress)
+    if spec.pour_drag > 0:  # a slow deposition: settle under the drag, then without it
+        engine.set_drag(spec.pour_drag)
+        steps, settled = settle(engine, spec, solver.dt, n_max, fall_time, progress)
+        engine.set_drag(0.0)
+        more, ok = settle(engine, spec, solver.dt, n_max, 0.0, progress)
+        steps, settled = steps + more, settled and ok
+    else:
+        steps, settled = settle(engine, spec, solver.dt, n_max, fall_time, progress)
     for _ in range(taps):
         steps += tap(engine, spec, solver.dt)
         more, ok = settle(engine, spec, solver.dt, n_max, 0.0, progress)

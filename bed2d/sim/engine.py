@@ -26,6 +26,9 @@ class Engine(Protocol):
     def step(self, dt: float) -> None:
         """Advance the world by dt [s]."""
 
+    def set_drag(self, rate: float) -> None:
+        """A viscous drag on every grain's velocity and spin [1/s]: each decays as exp(-rate t); 0: none."""
+
     def set_gravity(self, g: float) -> None:
         """Gravity of the world [m/s^2, downward]: bed.gravity, or what a tapped box's frame feels."""
 

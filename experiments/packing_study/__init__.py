@@ -11,7 +11,8 @@ from bed2d.execution.sweep import SweepSpec
 from bed2d.sim.bed import packing_under
 
 RANGE = {**{f"pour_friction-{mu:g}": {"pour_friction": mu} for mu in (0.0, 0.1, 0.2, 0.5, 1.0, 2.0)},
-         "tap-10x2g": {"preparation": "tap", "taps": 10, "tap_amplitude": 2.0}}
+         "tap-10x2g": {"preparation": "tap", "taps": 10, "tap_amplitude": 2.0},
+         "pour_friction-2-drag-90": {"pour_friction": 2.0, "pour_drag": 90.0}}
 PACKING = Control("packing", "phi", (0.79, 0.81, 0.83, 0.84), (0.77, 0.80),
                   lambda cfg, x: cfg.replace(bed={"packing_fraction": x}), {})
 
@@ -25,13 +26,14 @@ def measure(name: str, cfg: Config) -> dict:
             **{k: bed.stats[k] for k in ("coordination", "rattler_fraction", "settle_time", "settled")}}
 
 
-def reach(base: Config, seeds, workers: int, out: Path) -> int:
-    jobs = [(name, base.replace(bed={**change, "seed": s})) for name, change in RANGE.items() for s in seeds]
+def reach(base: Config, seeds, workers: int, out: Path, protocols=None) -> int:
+    protocols = {name: RANGE[name] for name in protocols} if protocols else RANGE
+    jobs = [(name, base.replace(bed={**change, "seed": s})) for name, change in protocols.items() for s in seeds]
     with ProcessPoolExecutor(workers) as pool:
         rows = list(pool.map(measure, *zip(*jobs)))
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "range.csv", rows)
-    for name in RANGE:
+    for name in protocols:
         mine = [r for r in rows if r["protocol"] == name]
         phi, se, n = mean_over_realizations([r["packing_fraction"] for r in mine], [r["seed"] for r in mine])
         print(f"{name:18s} under the impact point {phi:.4f} +- {se:.4f} ({n} beds), bulk "

@@ -110,6 +110,10 @@ class Box2DEngine:
     def step(self, dt: float) -> None:
         self.world.step(dt, self.solver.substeps)
 
+    def set_drag(self, rate: float) -> None:
+        for body in self._grains:
+            body.linear_damping = body.angular_damping = rate
+
     def set_gravity(self, g: float) -> None:
         self.world.gravity = (0.0, -g / self.unit)
 

@@ -6,6 +6,8 @@ the grains' bodies and the projectile's contact impulses, summed by a post-solve
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pymunk
 
@@ -47,6 +49,9 @@ class PymunkEngine:
     def step(self, dt: float) -> None:
         self._impulse[0] = self._impulse[1] = 0.0
         self.space.step(dt)
+
+    def set_drag(self, rate: float) -> None:
+        self.space.damping = math.exp(-rate)  # pymunk's: the fraction of velocity left after a second
 
     def set_gravity(self, g: float) -> None:
         self.space.gravity = (0.0, -g)
