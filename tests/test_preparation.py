@@ -20,6 +20,19 @@ from bed2d.spec import BedSpec, ConfigError, with_overrides
 from conftest import tiny_config
 
 
+def calls_to(monkeypatch, method: str) -> list:
+    """The arguments of every call to ``method`` of the engines that build_bed makes from now on."""
+    calls, real = [], make_engine
+
+    def spy(*a, **k):
+        world = real(*a, **k)
+        original = getattr(world, method)
+        setattr(world, method, lambda x: calls.append(x) or original(x))
+        return world
+    monkeypatch.setattr(bed_module, "make_engine", spy)
+    return calls
+
+
 @pytest.mark.parametrize("override, message", [
     ("bed.preparation=shake", "bed.preparation = 'shake': must be 'pour' or 'tap'"),
     ("bed.pour_friction=2.5", "bed.pour_friction = 2.5: must be in [0, 2]"),
@@ -80,15 +93,7 @@ def test_set_gravity_is_what_a_free_grain_falls_by(engine):
 
 def test_a_tap_is_one_cycle_of_the_box_and_the_bed_settles_after_each(monkeypatch):
     cfg = tiny_config(bed={"preparation": "tap", "taps": 3, "tap_frequency": 50.0, "tap_amplitude": 2.0})
-    gravities = []
-    real = make_engine
-
-    def spy(*a, **k):
-        world = real(*a, **k)
-        set_gravity = world.set_gravity
-        world.set_gravity = lambda g: gravities.append(g) or set_gravity(g)
-        return world
-    monkeypatch.setattr(bed_module, "make_engine", spy)
+    gravities = calls_to(monkeypatch, "set_gravity")
     bed = build_bed(cfg.bed, cfg.solver)
     per_tap = round(1 / (50.0 * cfg.solver.dt)) + 1            # the cycle, then gravity restored
     assert len(gravities) == 3 * per_tap and gravities[-1] == cfg.bed.gravity
@@ -210,14 +215,7 @@ def test_a_slow_deposition_settles_under_its_drag_then_again_without_it(monkeypa
     cfg = tiny_config()
     with pytest.raises(ConfigError, match=r"bed.pour_drag = 200.0: the grains would sink at gravity/pour_drag"):
         BedSpec(pour_drag=200.0)
-    drags, real = [], make_engine
-
-    def spy(*a, **k):
-        world = real(*a, **k)
-        set_drag = world.set_drag
-        world.set_drag = lambda rate: drags.append(rate) or set_drag(rate)
-        return world
-    monkeypatch.setattr(bed_module, "make_engine", spy)
+    drags = calls_to(monkeypatch, "set_drag")
     slow = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0, pour_friction=2.0), cfg.solver)
     assert drags == [90.0, 0.0] and slow.settled   # how loose it packs: experiments/packing.py --range
     assert slow.settle_time > build_bed(cfg.bed, cfg.solver).settle_time          # it sank slowly
