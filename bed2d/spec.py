@@ -111,8 +111,11 @@ class BedSpec(_Spec):
         "lower packs denser, higher looser; the drop always runs at bed.friction"), "auto": "same"})
     packing_fraction: float | str = _spec_field("none", {**_rule(
         "1", "must be in (0, 1)", lambda x: 0 < x < 1,
-        "target area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), reached within 0.002 by "
-        "choosing bed.pour_friction for each bed ('none': what the preparation gives)"), "auto": "none"})
+        "target area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), reached within "
+        "bed.packing_tolerance by choosing each bed's pour ('none': what the preparation gives)"), "auto": "none"})
+    packing_tolerance: float = _spec_field(0.002, _rule(
+        "1", "must be in (0, 0.05]", lambda x: 0 < x <= 0.05,
+        "how close to bed.packing_fraction each bed must come (a small bed's window is noisier)"))
     pour_drag: float = _spec_field(0.0, _non_negative(
         "1/s", "a viscous drag rate on every grain while it is poured (a slow deposition, as through a fluid: "
         "looser), removed, and the bed settled again, before the drop; the grains sink at gravity/pour_drag, "
@@ -125,6 +128,9 @@ class BedSpec(_Spec):
 
     def __post_init__(self):
         super().__post_init__()
+        if self.packing_fraction != "none" and self.pour_friction == "same" and self.pour_drag > 0:
+            raise ConfigError(f"bed.pour_drag = {self.pour_drag!r}: bed.packing_fraction chooses it (with "
+                              "bed.pour_friction); leave it at 0")
         if self.packing_fraction != "none" and self.preparation != "pour":
             raise ConfigError(f"bed.packing_fraction = {self.packing_fraction!r}: reached by the pour friction, so "
                               f"bed.preparation must be 'pour' (it is {self.preparation!r})")
@@ -148,7 +154,7 @@ class BedSpec(_Spec):
         if self.pour_friction == "same":
             return self
         return dataclasses.replace(self, friction=self.pour_friction, wall_friction=self.pour_friction,
-                                   pour_friction="same")
+                                   pour_friction="same", packing_fraction="none")
 
     @property
     def min_grain_diameter(self) -> float:

@@ -6,7 +6,7 @@
 --range settles each seed's bed under every protocol of RANGE (or --protocols) and writes range.csv:
 per bed, the area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), the bulk's,
 coordination and rattlers.
-The study: at each target (bed.packing_fraction, reached on each bed within 0.002 by its pour friction)
+The study: at each target (bed.packing_fraction, reached on each bed within 0.002 by its pour)
 a resumable sweep of --seeds x --speeds, 0-7 sqrt(g D_b), in the scaling study's box; packing.csv: the
 packing reached, final depth and stop time at the top speed, d1, k/m, C, kappa and the closed law's
 terms, with standard errors over bed realizations.
@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 2 packings, 2 seeds, 3 speeds (seconds)")
     args = ap.parse_args(argv)
-    base = quick_config() if args.quick else Config()
+    base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # a small, noisy window
     if args.range:
         return reach(base, args.seeds or ([1, 2] if args.quick else [1, 2, 3, 4]), args.workers, args.out,
                      args.protocols)

@@ -147,7 +147,7 @@ def test_a_run_and_the_bed_command_report_the_packing(tiny_runs, tmp_path, cache
 def test_a_packing_target_is_reached_by_the_pour_friction_and_the_search_is_kept(tmp_path, monkeypatch):
     from bed2d.sim import packing
     from bed2d.sim.cache import get_bed
-    cfg = tiny_config(bed={"packing_fraction": 0.80})
+    cfg = tiny_config(bed={"packing_fraction": 0.80, "packing_tolerance": 0.005})   # a small bed: a noisy window
     with pytest.raises(ConfigError, match="not chosen yet"):
         build_bed(cfg.bed, cfg.solver)
     resolved = packing.resolve_packing(cfg, tmp_path)
@@ -155,7 +155,7 @@ def test_a_packing_target_is_reached_by_the_pour_friction_and_the_search_is_kept
     assert 0 < mu < 2 and resolved.bed.packing_fraction == 0.80
     bed, source = get_bed(resolved.bed, resolved.solver, tmp_path)
     reached = packing_under(bed, cfg.bed.width / 2, cfg.projectile.diameter)["packing_fraction"]
-    assert source == "cache" and abs(reached - 0.80) <= packing.PACKING_TOLERANCE
+    assert source == "cache" and abs(reached - 0.80) <= 0.005
     monkeypatch.setattr(packing, "get_bed", lambda *a, **k: pytest.fail("the search was not kept"))
     assert packing.resolve_packing(cfg, tmp_path) == resolved
 
@@ -168,23 +168,24 @@ def test_an_unreachable_packing_target_exits_2_naming_the_range(tmp_path):
     assert out.returncode == 2
     line = out.stderr.strip().splitlines()[-1]
     assert line.startswith("bed2d: error: bed.packing_fraction = 0.95: bed seed 1 reaches 0.")
-    assert line.endswith("under the impact point (bed.pour_friction 2 to 0)")
+    assert line.endswith("under the impact point (bed.pour_friction 0, to 2 with bed.pour_drag 90)")
     with pytest.raises(ConfigError, match="bed.preparation must be 'pour'"):
         BedSpec(packing_fraction=0.8, preparation="tap")
+    with pytest.raises(ConfigError, match="bed.pour_drag = 50.0: bed.packing_fraction chooses it"):
+        BedSpec(packing_fraction=0.8, pour_drag=50.0)
 
 
 def test_a_sweep_reaches_the_target_on_each_bed_and_analyses_them_as_one_experiment(tmp_path):
     from bed2d.analysis.drops import experiment_of
     from bed2d.execution.sweep import run_drops
-    from bed2d.sim import packing
-    base = tiny_config(bed={"packing_fraction": 0.80}, drop={"height": 0.02, "max_time": 0.05})
+    base = tiny_config(bed={"packing_fraction": 0.80, "packing_tolerance": 0.005}, drop={"height": 0.02, "max_time": 0.05})
     configs = [base.replace(bed={"seed": s}) for s in (1, 2)]
     result = run_drops(configs, tmp_path / "sweep", workers=1, cache_dir=tmp_path / "cache")
     runs = sorted(result.runs, key=lambda r: r.config.bed.seed)
     assert [r.config.bed.seed for r in runs] == [1, 2]
     for run in runs:
         assert run.config.bed.pour_friction != "same" and run.config.bed.packing_fraction == 0.80
-        assert abs(run.bed_stats["packing_fraction"] - 0.80) <= packing.PACKING_TOLERANCE
+        assert abs(run.bed_stats["packing_fraction"] - 0.80) <= 0.005
     assert runs[0].config.bed.pour_friction != runs[1].config.bed.pour_friction   # each bed its own search
     assert experiment_of(runs[0].config) == experiment_of(runs[1].config)
     assert run_drops(configs, tmp_path / "sweep", workers=1, cache_dir=tmp_path / "cache").computed == 0
@@ -199,14 +200,14 @@ def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache
     rows = list(csv.DictReader((tmp_path / "fill_depth.csv").open()))
     assert [(r["fill"], r["seed"]) for r in rows] == [("default", "1"), ("default", "2"), ("x2", "1"), ("x2", "2")]
     assert {float(r["fill_depth"]) for r in rows} == {0.03, 0.06}
-    assert all(abs(float(r["packing_fraction"]) - 0.80) <= 0.002 for r in rows)
+    assert all(abs(float(r["packing_fraction"]) - 0.80) <= 0.01 for r in rows)   # --quick's tolerance
     assert "deep / default final depth" in proc.stdout and str(tmp_path) in proc.stdout
 
 
 @pytest.mark.slow
 def test_the_impact_gif_reaches_the_target_too(tmp_path):
     from bed2d.execution.pipelines import impact_gif
-    cfg = tiny_config(bed={"packing_fraction": 0.80}, drop={"height": 0.02, "max_time": 0.05})
+    cfg = tiny_config(bed={"packing_fraction": 0.80, "packing_tolerance": 0.01}, drop={"height": 0.02, "max_time": 0.05})
     assert impact_gif(cfg, tmp_path / "impact.gif", cache_dir=tmp_path / "cache").stat().st_size > 0
     assert list((tmp_path / "cache").glob("packing-*.json"))      # the search it made is kept
 

@@ -93,8 +93,9 @@ PER_DROP_FIELDS = ("bed.seed", "drop.height", "projectile.x_offset")
 
 def experiment_of(config) -> tuple:
     """A configuration's fields but PER_DROP_FIELDS, as ((section.field, value), ...): equal for the drops of
-    one experiment. Under a packing target the pour friction that reached it is the bed's, like its seed."""
-    per_drop = PER_DROP_FIELDS + (("bed.pour_friction",) if config.bed.packing_fraction != "none" else ())
+    one experiment. Under a packing target the pour that reached it is the bed's, like its seed."""
+    per_drop = PER_DROP_FIELDS + (("bed.pour_friction", "bed.pour_drag") if config.bed.packing_fraction != "none"
+                                  else ())
     return tuple((f"{section}.{name}", value) for section, values in config.to_dict().items()
                  for name, value in values.items() if f"{section}.{name}" not in per_drop)
 

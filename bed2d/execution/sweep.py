@@ -309,10 +309,11 @@ def resolve_targets(todo: dict, backend, cache_dir, progress: Progress) -> dict:
     progress.start(f"reaching bed.packing_fraction on {len(searches)} bed(s)", total=len(searches), unit="bed")
     found = {}
     for sk, fut in completed(backend.executor, {sk: (resolve_packing, c, cache_dir) for sk, c in searches.items()}):
-        found[sk] = fut.result().bed.pour_friction
+        resolved = fut.result().bed
+        found[sk] = {"pour_friction": resolved.pour_friction, "pour_drag": resolved.pour_drag}
         progress.update(1)
     progress.close()
-    return {k: c.replace(bed={"pour_friction": found[window[c]]}) if c in pending else c for k, c in todo.items()}
+    return {k: c.replace(bed=found[window[c]]) if c in pending else c for k, c in todo.items()}
 
 
 def prepare_beds(configs: list[Config], backend, cache_dir, progress: Progress, use_cache: bool = True) -> dict:

@@ -1,11 +1,13 @@
 """Reaching a packing fraction: the pour friction that gives a target area fraction under the impact point.
 
 ``bed.packing_fraction = phi`` asks for a bed whose area fraction under the impact point (the window of
-:data:`bed2d.sim.bed.IMPACT_WINDOW`) is phi within :data:`PACKING_TOLERANCE`. The pour friction sets it
-(lower packs denser): :func:`resolve_packing` searches it for each bed realization, by regula falsi
-between the ends of :data:`POUR_FRICTION_RANGE`, each try a bed settled and cached like any other, and
-writes the answer into the configuration (``bed.pour_friction``), so that the configuration says how its
-bed was made. The answers are kept beside the bed cache (``packing-<key>.json``, with every try), so a
+:data:`bed2d.sim.bed.IMPACT_WINDOW`) is phi within ``bed.packing_tolerance``. The pour friction sets it
+(lower packs denser), and beyond the loosest pour a slow deposition (``bed.pour_drag``) packs looser
+still: :func:`resolve_packing` searches one looseness s for each bed realization (s in [0, 2]: the pour
+friction s; s in [2, 3]: pour friction 2 and a drag of (s - 2) x the largest, :data:`MAX_DRAG`), by
+regula falsi between s = 0 and 3, each try a bed settled and cached like any other, and writes the
+answer into the configuration (``bed.pour_friction``, ``bed.pour_drag``), so that the configuration
+says how its bed was made. The answers are kept beside the bed cache (``packing-<key>.json``, with every try), so a
 second call settles nothing.
 """
 
@@ -23,39 +25,48 @@ from .bed import packing_under
 from .cache import cache_key, default_cache_dir, get_bed
 from .source import source_digest
 
-PACKING_TOLERANCE = 0.002
-"""How close to bed.packing_fraction the bed's area fraction under the impact point must come."""
 POUR_FRICTION_RANGE = (0.0, 2.0)
 """The pour frictions searched: the densest and the loosest pour."""
+MAX_DRAG = 90.0
+"""The slow deposition's largest drag [1/s] (grains sink at 11 cm/s; at most what bed.pour_drag allows)."""
 MAX_TRIES = 8
 """Beds settled at most in the search between the two ends (the fraction is not smooth in the pour
 friction: each try is another pour, so it carries the realization's noise)."""
 
 
 def resolve_packing(cfg: Config, cache_dir: Path | None = None, progress: Progress | None = None) -> Config:
-    """cfg with bed.pour_friction chosen so that its bed reaches bed.packing_fraction under the impact
-    point; cfg itself when it sets no target or already says its pour friction. An unreachable target
-    is a ConfigError naming the range its bed realization reaches."""
+    """cfg with bed.pour_friction and bed.pour_drag chosen so that its bed reaches bed.packing_fraction
+    under the impact point; cfg itself when it sets no target or already says its pour friction. An
+    unreachable target is a ConfigError naming the range its bed realization reaches."""
     spec = cfg.bed
     if spec.packing_fraction == "none" or spec.pour_friction != "same":
         return cfg
     x0, diameter = spec.width / 2 + cfg.projectile.x_offset, cfg.projectile.diameter
     path = Path(cache_dir or default_cache_dir()) / f"packing-{search_key(cfg, x0, diameter)}.json"
     if path.exists():
-        return cfg.replace(bed={"pour_friction": json.loads(path.read_text())["pour_friction"]})
-    target, tries = spec.packing_fraction, []
+        kept = json.loads(path.read_text())
+        return cfg.replace(bed={k: kept[k] for k in ("pour_friction", "pour_drag")})
+    target, tol, tries = spec.packing_fraction, spec.packing_tolerance, []
+    top = POUR_FRICTION_RANGE[1]
+    most_drag = min(MAX_DRAG, spec.gravity / (10 * spec.settle_speed))
 
-    def miss(mu: float) -> float:
-        bed, _ = get_bed(dataclasses.replace(spec, pour_friction=mu), cfg.solver, cache_dir, progress=progress)
-        tries.append((mu, packing_under(bed, x0, diameter)["packing_fraction"]))
+    def preparation(s: float) -> dict:
+        """The pour of looseness s: its friction, then its drag."""
+        return {"pour_friction": min(s, top), "pour_drag": max(0.0, s - top) * most_drag}
+
+    def miss(s: float) -> float:
+        bed, _ = get_bed(dataclasses.replace(spec, **preparation(s)), cfg.solver, cache_dir, progress=progress)
+        tries.append((s, packing_under(bed, x0, diameter)["packing_fraction"]))
         return tries[-1][1] - target
 
-    (lo, hi), f_lo, f_hi = POUR_FRICTION_RANGE, miss(POUR_FRICTION_RANGE[0]), miss(POUR_FRICTION_RANGE[1])
-    if f_lo < -PACKING_TOLERANCE or f_hi > PACKING_TOLERANCE:
+    lo, hi = POUR_FRICTION_RANGE[0], top + 1.0
+    f_lo, f_hi = miss(lo), miss(hi)
+    if f_lo < -tol or f_hi > tol:
         raise ConfigError(f"bed.packing_fraction = {target!r}: bed seed {spec.seed} reaches {tries[1][1]:.4f} to "
-                          f"{tries[0][1]:.4f} under the impact point (bed.pour_friction {hi:g} to {lo:g})")
+                          f"{tries[0][1]:.4f} under the impact point (bed.pour_friction {lo:g}, to {top:g} with "
+                          f"bed.pour_drag {most_drag:.3g})")
     side = 0
-    while min(abs(f - target) for _, f in tries) > PACKING_TOLERANCE and len(tries) < MAX_TRIES + 2:
+    while min(abs(f - target) for _, f in tries) > tol and len(tries) < MAX_TRIES + 2:
         mu = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else (lo + hi) / 2
         f = miss(mu)
         if f > 0:   # denser than the target: the answer lies at higher friction (Illinois step on the stale end)
@@ -64,14 +75,14 @@ def resolve_packing(cfg: Config, cache_dir: Path | None = None, progress: Progre
         else:
             hi, f_hi, f_lo = mu, f, f_lo / 2 if side == -1 else f_lo
             side = -1
-    mu, reached = min(tries, key=lambda t: abs(t[1] - target))
-    if abs(reached - target) > PACKING_TOLERANCE:
-        raise ConfigError(f"bed.packing_fraction = {target!r}: not reached within {PACKING_TOLERANCE} on bed seed "
-                          f"{spec.seed} in {len(tries)} pours (closest {reached:.4f} at bed.pour_friction {mu:.4g})")
+    s, reached = min(tries, key=lambda t: abs(t[1] - target))
+    if abs(reached - target) > tol:
+        raise ConfigError(f"bed.packing_fraction = {target!r}: not reached within {tol:g} on bed seed "
+                          f"{spec.seed} in {len(tries)} pours (closest {reached:.4f} at {preparation(s)})")
     with atomic_write(path) as fh:
-        fh.write(json.dumps({"packing_fraction": target, "pour_friction": mu, "reached": reached,
-                             "tolerance": PACKING_TOLERANCE, "tries": tries}, indent=2) + "\n")
-    return cfg.replace(bed={"pour_friction": mu})
+        fh.write(json.dumps({"packing_fraction": target, **preparation(s), "looseness": s, "reached": reached,
+                             "tolerance": tol, "tries": tries}, indent=2) + "\n")
+    return cfg.replace(bed=preparation(s))
 
 
 def search_key(cfg: Config, x0: float, diameter: float) -> str:

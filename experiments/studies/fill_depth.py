@@ -5,7 +5,7 @@ same area fraction under the impact point.
         [--speed 7] [--workers 2] [--out experiments/output/fill_depth] [--plan] [--quick]
 
 Each fill is a resumable sweep of one drop per bed at --speed sqrt(g D_b), every bed reaching
-bed.packing_fraction = --packing within 0.002 by its own pour friction. Writes fill_depth.csv (one row
+bed.packing_fraction = --packing within 0.002 by its own pour. Writes fill_depth.csv (one row
 per drop: fill, seed, pour friction, packing reached, final depth [m] and in D_b, stop time [s]) and
 prints, per fill, the mean packing and final depth with standard errors over beds, and the deep fill's
 final depth over the default's (independent beds: the error of the ratio combines both).
@@ -44,9 +44,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("experiments/output/fill_depth"))
     ap.add_argument("--plan", action="store_true", help="print the two settings and run nothing")
-    ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds (seconds)")
+    ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds, within 0.01 (seconds)")
     args = ap.parse_args(argv)
-    base = quick_config() if args.quick else Config()
+    base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # the small bed's window is noisy
     seeds = [1, 2] if args.quick else args.seeds
     args.packing = args.packing or (0.80 if args.quick else 0.806)
     try:
