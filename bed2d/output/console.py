@@ -45,6 +45,8 @@ def format_bed(stats: dict, source: str, cfg: Config) -> str:
              + ("" if stats["settled"] else "  (NOT settled: max_settle_time ran out)")]
     bed = cfg.bed
     made = "pour" if bed.pour_friction == "same" else f"pour at friction {bed.pour_friction:.4g}"
+    if bed.pour_drag > 0:
+        made += f" under a drag of {bed.pour_drag:.3g}/s"
     if bed.preparation == "tap":
         made += f", then {bed.taps} taps of {bed.tap_amplitude:g} g at {bed.tap_frequency:g} Hz"
     if bed.packing_fraction != "none":
