@@ -1,7 +1,7 @@
 """Fill-depth convergence at fixed packing: the default fill against a deeper one, both beds prepared to the
 same area fraction under the impact point.
 
-    python experiments/studies/fill_depth.py [--packing 0.806] [--factor 2] [--seeds 1 2 3 4 5 6 7 8]
+    python experiments/studies/fill_depth.py [--packing 0.803] [--factor 2] [--seeds 1 2 3 4 5 6 7 8]
         [--speed 7] [--workers 2] [--out experiments/output/fill_depth] [--plan] [--quick]
 
 Each fill is a resumable sweep of one drop per bed at --speed sqrt(g D_b), every bed reaching
@@ -37,7 +37,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--packing", type=float, help="area fraction under the impact point of both fills "
-                    "(default: 0.806, the default pour's; --quick: 0.80)")
+                    "(default: 0.803, the default pour's mean on 4 beds, docs/packing.md; --quick: 0.80)")
     ap.add_argument("--factor", type=float, default=2.0, help="the deep fill over the default's")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 9)))
     ap.add_argument("--speed", type=float, default=7.0, help="impact speed [sqrt(g D_b)]")
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # the small bed's window is noisy
     seeds = [1, 2] if args.quick else args.seeds
-    args.packing = args.packing or (0.80 if args.quick else 0.806)
+    args.packing = args.packing or (0.80 if args.quick else 0.803)
     try:
         if not (args.factor > 1 and 0 < args.packing < 1 and args.speed >= 0):
             raise ConfigError("--factor must be > 1, --packing in (0, 1), --speed >= 0")
