@@ -355,7 +355,7 @@ def check_engines(cfg: Config) -> None:
 
 
 def _bed(args, cfg: Config):
-    """The bed of cfg, where it came from, and cfg with a packing target resolved (its pour friction)."""
+    """The bed of cfg, where it came from, and cfg with a packing target resolved (the pour that reaches it)."""
     from .sim.cache import get_bed
     from .sim.packing import resolve_packing
     check_engines(cfg)
