@@ -191,3 +191,21 @@ def test_the_transient_table_errs_over_realizations_not_drops():
     for a, b in zip(one, two):
         assert b["n_drops"] == 2 * a["n_drops"] and b["n_realizations"] == a["n_realizations"] == 3
         assert b["speed_ratio_se"] == pytest.approx(a["speed_ratio_se"]) and a["speed_ratio_se"] > 0
+
+
+def test_the_law_errs_over_realizations_by_the_fits_that_leave_one_out():
+    ks = K_OVER_M * np.array([0.9, 1.0, 1.05, 1.1])   # each bed its own friction
+    drops = [d for s, k in enumerate(ks) for d in entry_loss_drops(k_over_m=k, seeds=(s,), n_speeds=6)]
+    c = closure(drops, FORM["paper_entry"], n_resamples=0)
+    assert len(c.laws_out) == 4
+    for seed, law in zip(range(4), c.laws_out):   # each fitted without its own bed, the others all in
+        alone = fit_law([d for d in drops if d.seed != seed], FORM["paper_entry"])
+        assert law.parameters(D_B)["k_over_m"] == pytest.approx(alone.parameters(D_B)["k_over_m"], rel=1e-9)
+    k_out = np.array([law.parameters(D_B)["k_over_m"] for law in c.laws_out])
+    se = c.parameters_se()
+    assert se["k_over_m"] == pytest.approx(math.sqrt(3 / 4 * np.sum((k_out - k_out.mean()) ** 2)), rel=1e-9)
+    naive = ks.std(ddof=1) / 2   # the beds' own spread: the jackknife is of that size, not of the drops'
+    assert naive / 2.5 < se["k_over_m"] < 2.5 * naive
+    same = [d for s in range(4) for d in entry_loss_drops(seeds=(s,), n_speeds=6)]
+    assert max(closure(same, FORM["paper_entry"], n_resamples=0).parameters_se().values()) < 1e-6
+    assert closure(drops[:12], FORM["paper_entry"], n_resamples=0).parameters_se() == {}   # 2 beds: no error

@@ -121,6 +121,21 @@ class Closure:
     caps: dict                         # t_max, s_max: where a law that never stops is cut
     seeds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # each drop's bed realization
     profile_ci68: dict = field(default_factory=dict)  # F_over_m, c, r: 16th and 84th percentiles over realizations
+    laws_out: list = field(default_factory=list)  # the law fitted without each realization, in seed order
+
+    def parameters_se(self) -> dict:
+        """The jackknife standard error over bed realizations of each of the law's finite scalar numbers
+        (:meth:`FittedLaw.parameters`), from the fits that leave one realization out; {} below 3 of them."""
+        n = len(self.laws_out)
+        if n < 3:
+            return {}
+        each = [law.parameters(self.diameter) for law in self.laws_out]
+        out = {}
+        for key in (k for k, v in each[0].items() if isinstance(v, (int, float))):
+            x = np.array([p[key] for p in each], dtype=float)
+            if np.isfinite(x).all():
+                out[key] = float(math.sqrt((n - 1) / n * np.sum((x - x.mean()) ** 2)))
+        return out
 
     def summary(self) -> dict:
         """Median and largest relative error (absolute values) in and out of sample; the z(t) rms."""
@@ -156,16 +171,18 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     seeds = np.array([d.seed for d in drops])
     unique = np.unique(seeds)
     out = np.full(len(drops), np.nan)
+    laws_out = []
     if len(unique) >= 2:
         for s in unique:
             keep = seeds != s
             sub = fit_law([d for d, k in zip(drops, keep) if k], form, grid,
                           [p for p, k in zip(paths, keep) if k])
             out[~keep] = sub.integrate(v0[~keep], **caps)["final_depth"] / measured[~keep] - 1
+            laws_out.append(sub)
     res = Closure(law=law, impact_speed=v0, final_depth=measured,
                   depth_error=pred["final_depth"] / measured - 1, depth_error_out=out,
                   stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(law, drops, caps),
-                  diameter=drops[0].diameter, caps=caps, seeds=seeds)
+                  diameter=drops[0].diameter, caps=caps, seeds=seeds, laws_out=laws_out)
     if len(unique) >= 3 and n_resamples:
         res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed)
     return res
@@ -231,7 +248,7 @@ class LawComparison:
         laws = {}
         for name, c in self.closures.items():
             laws[name] = {**c.law.to_json(diameter, grid), "parameters": c.law.parameters(diameter),
-                          "closure": c.summary(), "profile_ci68": c.profile_ci68}
+                          "parameters_se": c.parameters_se(), "closure": c.summary(), "profile_ci68": c.profile_ci68}
         table, errors = self.written
         return {"law": {**table.to_json(diameter), "fitted_form": self.best.law.form.name,
                         "closure": {**self.headline(),
