@@ -191,5 +191,6 @@ def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_di
     assert f"{float(fits['final_depth/D_b']['exponent']):.2f} [" in text
     assert "rms" in text.split("Collapse")[1] and all(0 < float(r["beta"]) < 1 for r in rows)
     law = text.split("The closed law of each setting")[1].split("\n\n")[1].splitlines()[2:]
-    assert [line.split(" | ")[2] for line in law] == [f"{float(r['law (k/m)/(g/D_b)']):.3g}" for r in rows]
+    assert [line.split(" | ")[2] for line in law] == [f"{float(r['law (k/m)/(g/D_b)']):.3g} ± "
+                                                      f"{float(r['law (k/m)/(g/D_b)_se']):.2g}" for r in rows]
     assert (tmp_path / "collapse.png").exists() and (tmp_path / "scaling.png").exists()

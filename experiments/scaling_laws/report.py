@@ -58,13 +58,17 @@ def markdown(rows: list[dict], fits: list[dict], runs_by_setting: dict, command:
 
 def closed_law_text(rows: list[dict]) -> str:
     """The closed law (F = F0 + k|z|, constant drag, entry speed ratio) of each setting, fitted on all its drops
-    at once: one number a setting, no spread over beds, so no exponents are fitted on it."""
+    at once, ± the jackknife standard error over bed realizations, and its out-of-sample closure."""
     lines = ["", "The closed law of each setting (`bed2d analyze`'s paper_entry form, fitted on all its drops "
-             "at once):", "", "| setting | " + " | ".join(LAW_PARAMETERS) + " |",
-             "|---|" + "---|" * len(LAW_PARAMETERS)]
+             "at once, ± the jackknife standard error over bed realizations; closure: |predicted / measured - 1| "
+             "of the final depth, each bed predicted by the law fitted without it, median and worst):", "",
+             "| setting | " + " | ".join(LAW_PARAMETERS) + " | closure out of sample |",
+             "|---|" + "---|" * (len(LAW_PARAMETERS) + 1)]
     for r in rows:
-        cells = [f"{r.get(f'law {c}', math.nan):.3g}" for c in LAW_PARAMETERS]
-        lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | " + " | ".join(cells) + " |")
+        cells = [_pm(r, f"law {c}") for c in LAW_PARAMETERS]
+        median, worst = (r.get(f"law closure_out_of_sample_{k}", math.nan) for k in ("median", "max"))
+        lines.append(f"| {CONTROLS[r['control']].symbol} = {r['value']:g} | " + " | ".join(cells)
+                     + f" | {100 * median:.1f} %, {100 * worst:.0f} % |")
     return "\n".join(lines) + "\n"
 
 

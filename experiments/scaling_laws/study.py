@@ -96,7 +96,8 @@ CONTROLS = {
         "d1/D_b": (0.0, "the same: an inertial drag does not feel g")}),
 }
 QUANTITIES = ("d1/D_b", "(k/m)/(g/D_b)", "C", "kappa", "final_depth/D_b", "stop_time/T_c")
-# The closed law's numbers kept per setting (scaling.csv's "law ..." columns), one fit a setting.
+# The closed law's numbers kept per setting (scaling.csv's "law ..." columns), one fit a setting, with their
+# jackknife errors over realizations ("law ..._se") and its out-of-sample closure of the final depth.
 LAW_PARAMETERS = ("F0/(m g)", "(k/m)/(g/D_b)", "D_b/d1", "entry_speed_ratio")
 
 
@@ -211,8 +212,13 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
     for key, se_key in (("C", "d1/D_b_se"), ("kappa", "(k/m)/(g/D_b)_se")):  # same relative errors
         base_key = "d1/D_b" if key == "C" else "(k/m)/(g/D_b)"
         row[f"{key}_se"] = row[key] * row[se_key] / row[base_key] if row[base_key] else math.nan
-    law = res.closure.closures["paper_entry"].law.parameters(d_b) if res.closure else {}
+    closed = res.closure.closures["paper_entry"] if res.closure else None
+    law = closed.law.parameters(d_b) if closed else {}
+    law_se = closed.parameters_se() if closed else {}
     row.update({f"law {k}": law.get(k, math.nan) for k in LAW_PARAMETERS})
+    row.update({f"law {k}_se": law_se.get(k, math.nan) for k in LAW_PARAMETERS})
+    out_of_sample = closed.summary()["final_depth_out_of_sample"] if closed else {}
+    row.update({f"law closure_out_of_sample_{k}": out_of_sample.get(k, math.nan) for k in ("median", "max")})
     return row, runs
 
 
