@@ -1,0 +1,99 @@
+"""Resolution: does the 2D impact converge as the grains get finer, and how far is the default from the limit.
+
+    python experiments/resolution.py [--ratios 5 8 12 16 24] [--sizes 5 12] [--seeds 1 2 3 4] [--speeds 6]
+        [--arms-at 16] [--skip SETTING ...] [--reuse DIR ...] [--set section.field=value ...]
+        [--workers N | --scheduler ADDRESS] [--out experiments/output/resolution] [--plan] [--quick]
+
+grains-R: D_b fixed, grains d = D_b/R; size-R: grains fixed, D_b = R d (the scaling study's size control).
+Each setting is a resumable sweep of --seeds x --speeds impact speeds from 0 to 7 sqrt(g D_b) in the
+scaling study's box (16 D_b wide, 2 D_b of grains below the deepest stop, deepened when a drop comes
+nearer), iterations by the rule (solver.iterations = "auto"). At D_b/d = --arms-at, the drops at every
+other speed (1.4, 4.2, 7) run again on the very same beds with twice the iterations and with dt
+halved. A setting whose drops another study holds (--reuse experiments/output/scaling: its size-5,
+size-12, gravity-1) runs in that folder and computes nothing again. Writes in --out: resolution.csv
+(each setting's numbers, errors over realizations), limits.csv (per quantity: power laws in both
+families, y = y_inf + A (d/D_b)^p with y_inf's 95 % interval, the default's distance from it),
+arms.csv, resolution.md and resolution.png. --plan prints each setting's box, grains, iterations, cost.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+from resolution_study import ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, limits, plan_line, run_arms, stored_in
+from resolution_study.report import figure, markdown
+from scaling_laws.report import write_markdown
+from scaling_laws.study import run_setting, setting_config, setting_name, write_csv
+
+from bed2d import Config
+from bed2d.analysis import AnalysisOptions
+from bed2d.execution.sweep import SweepSpec
+from bed2d.progress import Progress
+from bed2d.spec import ConfigError, quick_config, with_overrides
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ratios", type=float, nargs="+", help=f"D_b/d at fixed D_b (default {GRAINS.values})")
+    ap.add_argument("--sizes", type=float, nargs="+", help=f"D_b/d at fixed grains (default {SIZE.values})")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
+    ap.add_argument("--speeds", type=int, default=6, help="impact speeds, 0 to 7 sqrt(g D_b)")
+    ap.add_argument("--arms-at", type=float, help=f"D_b/d of the arms {', '.join(ARMS)} (16, else the finest; 0: none)")
+    ap.add_argument("--skip", nargs="+", default=[], metavar="SETTING", help="settings to leave out (see --plan)")
+    ap.add_argument("--reuse", type=Path, nargs="+", default=[], metavar="DIR", help="another study's --out")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
+    ap.add_argument("--scheduler", help="a Dask scheduler address (instead of --workers)")
+    ap.add_argument("--out", type=Path, default=Path("experiments/output/resolution"))
+    ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
+    ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds, 3 speeds (seconds; not results)")
+    args = ap.parse_args(argv)
+    grains, sizes = (args.ratios or (GRAINS.quick_values if args.quick else GRAINS.values),
+                     args.sizes or (SIZE.quick_values if args.quick else SIZE.values))
+    arms_at = args.arms_at if args.arms_at is not None else (16.0 if 16.0 in grains else max(grains))
+    try:
+        if any(r <= 1 for r in (*grains, *sizes)):
+            raise ConfigError(f"--ratios/--sizes {' '.join(f'{r:g}' for r in (*grains, *sizes))}: each must be > 1")
+        base = with_overrides(quick_config() if args.quick else Config(), args.set)
+        spec = SweepSpec(seeds=(1, 2) if args.quick else tuple(args.seeds), speeds=3 if args.quick else args.speeds)
+        settings = [(c, v) for c, values in ((GRAINS, grains), (SIZE, sizes)) for v in values]
+        if unknown := set(args.skip) - {setting_name(c, v) for c, v in settings}:
+            raise ConfigError(f"--skip {' '.join(sorted(unknown))}: not a setting (see --plan)")
+        configs = {setting_name(c, v): (c, v, setting_config(base, c, v, spec.max_speed, box_rules=not args.quick))
+                   for c, v in settings if setting_name(c, v) not in args.skip}
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+    def stored(name, cfg):  # the scaling study keeps the base (D_b/d = 8) under gravity-1
+        return stored_in(cfg, spec, [d / n for d in args.reuse for n in (name, "gravity-1")])
+
+    lines, costs = zip(*(plan_line(name, cfg, spec, v == arms_at, stored(name, cfg))
+                         for name, (_, v, cfg) in configs.items())) if configs else ((), ())
+    print("\n".join(lines) + f"\nin all about {sum(costs):.0f} default drops, "
+          f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.1f} core-hours on pymunk")
+    if args.plan:
+        return 0
+    options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
+    sweep = {"workers": args.workers, "scheduler": args.scheduler, "progress": Progress(quiet=args.quick)}
+    rows, arm_rows = [], []
+    for name, (control, value, cfg) in configs.items():
+        row, runs = run_setting(cfg, spec, stored(name, cfg) or args.out / name, options, not args.quick, **sweep)
+        rows.append({"family": control.name, "value": value, "d/D_b": 1 / value, **row})
+        write_csv(args.out / "resolution.csv", rows)   # after every setting: nothing lost on a crash
+        if control is GRAINS and value == arms_at and runs:
+            arm_rows += run_arms(name, runs, spec, args.out, **sweep)
+            write_csv(args.out / "arms.csv", arm_rows)
+    fits = limits(rows, default_ratio := base.projectile.diameter / base.bed.grain_diameter)
+    write_csv(args.out / "limits.csv", fits)
+    text = markdown(rows, fits, arm_rows, " ".join(["python experiments/resolution.py", *(argv or sys.argv[1:])]),
+                    default_ratio)
+    write_markdown(args.out / "resolution.md", text)
+    path = figure(rows, args.out, default_ratio)
+    print(f"{text}\nwrote {args.out / 'resolution.csv'}, limits.csv, resolution.md, {path.name}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

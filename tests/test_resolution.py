@@ -1,0 +1,121 @@
+"""The resolution study (experiments/resolution.py): its settings, its limit fits, its solver arms, its pipeline."""
+
+import csv
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+EXPERIMENTS = Path(__file__).parents[1] / "experiments"
+sys.path.insert(0, str(EXPERIMENTS))
+
+from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, limits, paired_depth_changes,  # noqa: E402
+                              stored_in)
+from scaling_laws.study import MIN_WIDTH_IN_DB, setting_config  # noqa: E402
+
+from bed2d import Config  # noqa: E402
+from bed2d.execution.sweep import RUNS_DIR, SweepSpec, run_key  # noqa: E402
+
+SCRIPT = str(EXPERIMENTS / "resolution.py")
+
+
+def test_the_grains_family_keeps_the_projectile_and_the_size_family_the_grains():
+    fine = setting_config(Config(), GRAINS, 16.0, 7.0)
+    assert fine.projectile.diameter == Config().projectile.diameter and fine.bed.grain_diameter == pytest.approx(1e-3)
+    assert fine.bed.width >= MIN_WIDTH_IN_DB * fine.projectile.diameter - 1e-12
+    assert fine.drop_iterations > Config().drop_iterations   # the rule follows the finer pile's layers
+    big = setting_config(Config(), SIZE, 12.0, 7.0)
+    assert big.bed.grain_diameter == Config().bed.grain_diameter and big.projectile.diameter == pytest.approx(0.024)
+    assert setting_config(Config(), GRAINS, 8.0, 7.0) == setting_config(Config(), SIZE, 8.0, 7.0)  # the base
+
+
+def test_the_saturating_form_recovers_its_limit_with_an_interval_that_holds_it():
+    rng = np.random.default_rng(3)
+    ratio = np.array([5.0, 8.0, 12.0, 16.0, 24.0])
+    x = 1 / ratio
+    truth = 1.8 - 4.0 * x ** 1.5
+    se = np.full_like(x, 0.01)
+    fit = fit_saturating(x, truth + rng.normal(0, 0.01, len(x)), se)
+    assert fit["y_inf"] == pytest.approx(1.8, abs=0.05) and fit["p"] == pytest.approx(1.5, abs=0.5)
+    assert fit["ci95"][0] < 1.8 < fit["ci95"][1] and fit["ci95"][1] - fit["ci95"][0] < 0.5
+    assert fit_saturating(x[:3], truth[:3], se[:3]) is None   # 3 settings cannot pin 3 parameters
+    rows = [{"family": "grains", "value": r, "n_drops": 24, "n_beds": 4, "final_depth/D_b": y,
+             "final_depth/D_b_se": 0.01} for r, y in zip(ratio, truth)]
+    row = {f["quantity"]: f for f in limits(rows, 8.0)}["final_depth/D_b"]
+    assert row["y_inf"] == pytest.approx(1.8, abs=1e-3)
+    assert row["default_from_limit"] == pytest.approx((1.8 - 4.0 / 8 ** 1.5) / 1.8 - 1, abs=1e-3)
+    assert row["grains exponent"] > 0 and math.isnan(row["size exponent"])   # no size rows
+
+
+def _run(seed, height, depth, speed=None):
+    cfg = Config().replace(bed={"seed": seed}, drop={"height": height})
+    v = speed if speed is not None else math.sqrt(2 * 9.81 * height)
+    return SimpleNamespace(config=cfg, summary=SimpleNamespace(final_depth=depth, impact_speed=v))
+
+
+def test_an_arm_is_compared_drop_by_drop_with_the_same_bed_and_speed():
+    ref = [_run(s, h, 0.02 * (1 + s) * (1 + h)) for s in (1, 2, 3) for h in (0.05, 0.2)]
+    arm = [_run(s, h, 0.02 * (1 + s) * (1 + h) * (1.01 if h == 0.05 else 1 + 0.03 * s)) for s in (1, 2, 3)
+           for h in (0.05, 0.2)]
+    out = paired_depth_changes(arm, ref)
+    slow, fast = out["by_speed"].values()
+    assert slow[0] == pytest.approx(0.01) and slow[1] == pytest.approx(0.0, abs=1e-12) and slow[2] == 3
+    assert fast[0] == pytest.approx(0.06) and fast[1] == pytest.approx(0.03 / math.sqrt(3))
+    assert out["largest"] == pytest.approx(0.06)
+    spec = SweepSpec(seeds=(1, 2), speeds=6)
+    heights = sorted({c.drop.height for c in arm_spec(spec, Config()).configs(Config())})
+    all_heights = sorted({c.drop.height for c in spec.configs(Config())})
+    assert heights == all_heights[1::2] and len(arm_spec(spec, Config()).configs(Config())) == 6
+
+
+def test_a_setting_another_study_holds_is_found_by_its_drops(tmp_path):
+    spec = SweepSpec(seeds=(1, 2), speeds=2)
+    cfg = setting_config(Config(), SIZE, 5.0, 7.0)
+    held = tmp_path / "scaling" / "size-5"
+    for c in spec.configs(cfg)[:-1]:
+        (held / RUNS_DIR / run_key(c)).mkdir(parents=True)
+    assert stored_in(cfg, spec, [held]) is None   # one drop missing: not this folder
+    (held / RUNS_DIR / run_key(spec.configs(cfg)[-1])).mkdir()
+    assert stored_in(cfg, spec, [tmp_path / "nowhere", held]) == held
+    assert stored_in(setting_config(Config(), SIZE, 12.0, 7.0), spec, [held]) is None
+
+
+def test_the_plan_prints_every_setting_and_its_cost_and_bad_input_is_one_line(tmp_path):
+    proc = subprocess.run([sys.executable, SCRIPT, "--plan", "--out", str(tmp_path)], capture_output=True, text=True,
+                          timeout=60)
+    names = [line.split(":")[0] for line in proc.stdout.splitlines()[:-1]]
+    assert proc.returncode == 0 and names == ["grains-5", "grains-8", "grains-12", "grains-16", "grains-24",
+                                              "size-5", "size-12"]
+    assert "solver arms" in proc.stdout.splitlines()[3] and "core-hours" in proc.stdout.splitlines()[-1]
+    assert not any(tmp_path.iterdir())   # the plan runs nothing
+    for args, message in ((["--ratios", "1"], "--ratios/--sizes 1"), (["--skip", "grains-7"], "--skip grains-7"),
+                          (["--set", "bed.frction=1"], "bed.frction")):
+        proc = subprocess.run([sys.executable, SCRIPT, "--plan", *args], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr
+
+
+@pytest.mark.slow
+def test_the_quick_study_writes_every_setting_its_limits_and_its_arms(tmp_path, cache_dir):
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, SCRIPT, "--quick", "--out", str(tmp_path)], capture_output=True, text=True,
+                          env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert str(tmp_path) in proc.stdout and "Traceback" not in proc.stderr
+    rows = list(csv.DictReader((tmp_path / "resolution.csv").open()))
+    assert [(r["family"], float(r["value"])) for r in rows] == [("grains", v) for v in GRAINS.quick_values] + \
+        [("size", v) for v in SIZE.quick_values]
+    assert all(int(r["n_drops"]) == 6 and int(r["n_beds"]) == 2 for r in rows)
+    counts = [int(r["n_grains"]) for r in rows if r["family"] == "grains"]
+    assert counts == sorted(counts) and counts[-1] > 2 * counts[0]   # finer grains in the same box
+    fits = {f["quantity"]: f for f in csv.DictReader((tmp_path / "limits.csv").open())}
+    assert math.isfinite(float(fits["final_depth/D_b"]["grains exponent"]))
+    arms = list(csv.DictReader((tmp_path / "arms.csv").open()))
+    assert {a["arm"] for a in arms} == {"iterations-x2", "dt-half"}
+    assert {a["setting"] for a in arms} == {f"grains-{max(GRAINS.quick_values):g}"}
+    assert all(int(a["n_beds"]) == 2 and math.isfinite(float(a["change"])) for a in arms)
+    assert (tmp_path / "resolution.png").exists() and "| grains | 4 |" in (tmp_path / "resolution.md").read_text()
