@@ -25,6 +25,7 @@ from typing import Any
 
 import tomli_w
 
+from .shapes import SHAPES, unread_shape_field
 from .spec_fields import AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field
 
 G = 9.81
@@ -168,15 +169,41 @@ class BedSpec(_Spec):
 
 @dataclass(frozen=True)
 class ProjectileSpec(_Spec):
-    """The heavy disk dropped into the bed."""
+    """The heavy intruder dropped into the bed: a disk, or a polygon (:mod:`bed2d.shapes`)."""
 
     SECTION = "projectile"
-    diameter: float = _spec_field(0.016, _positive("m", "projectile diameter D_b"))
+    diameter: float = _spec_field(0.016, _positive(
+        "m", "projectile diameter D_b; of another shape, its width W at projectile.angle = 0 (the length scale)"))
     density: float = _spec_field(7800.0, _positive("kg/m^3", "projectile density (steel: 7800)"))
     friction: float = _spec_field(0.5, _rule(
         "1", "must be in [0, 2]", lambda x: 0 <= x <= 2, "friction coefficient between projectile and grain"))
     x_offset: float = _spec_field(0.0, _rule(
         "m", "must be finite", lambda x: True, "impact point relative to the container's centre line"))
+    shape: str = _spec_field("disk", _rule(
+        "", f"must be one of {', '.join(SHAPES)}", lambda s: s in SHAPES, "'disk'; 'polygon' (regular, a vertex "
+        "down); 'nose' (an isosceles triangle on a flat back, tip down); 'plate' (a rectangle, flat face down); "
+        "'ellipse' (a polygon): each projectile.diameter wide", kind=str))
+    sides: int = _spec_field(6, _rule("", "must be >= 3", lambda n: n >= 3, "polygon: number of sides", int))
+    half_angle: float = _spec_field(30.0, _rule(
+        "deg", "must be in (0, 90)", lambda a: 0 < a < 90, "nose: half-angle of its tip"))
+    aspect: float = _spec_field(0.5, _rule(
+        "1", "must be in (0, 10]", lambda a: 0 < a <= 10, "plate, ellipse: height over width"))
+    vertices: int = _spec_field(48, _rule(
+        "", "must be >= 8", lambda n: n >= 8, "ellipse: vertices of its polygon", int))
+    angle: float = _spec_field(0.0, _rule(
+        "deg", "must be in [-180, 180]", lambda a: -180 <= a <= 180, "orientation at release, counter-clockwise"))
+    rotation: str = _spec_field("free", _rule(
+        "", "must be 'free' or 'fixed'", lambda s: s in ("free", "fixed"),
+        "'free': it turns as the grains push it; 'fixed': it keeps projectile.angle", kind=str))
+    mass: str = _spec_field("disk", _rule(
+        "", "must be 'disk' or 'area'", lambda s: s in ("disk", "area"), "'disk': a disk's of diameter W at "
+        "projectile.density (shapes compare at equal m/W); 'area': density x area x bed.thickness", kind=str))
+
+    def __post_init__(self):
+        super().__post_init__()
+        unread = unread_shape_field(self)
+        if unread:
+            raise ConfigError(unread)
 
 
 @dataclass(frozen=True)
@@ -314,6 +341,10 @@ class Config:
         if abs(proj.x_offset) + proj.diameter / 2 > bed.width / 2:
             raise ConfigError(
                 f"projectile.x_offset = {proj.x_offset!r}: the projectile must lie inside the container")
+        if self.solver.engine == "box2d" and (proj.shape, proj.rotation) != ("disk", "free"):
+            name = "shape" if proj.shape != "disk" else "rotation"
+            raise ConfigError(f"projectile.{name} = {getattr(proj, name)!r}: solver.engine = 'box2d' drops a "
+                              "freely turning disk only (use 'pymunk')")
         if bed.friction == 0 and (bed.wall_friction > 0 or proj.friction > 0):
             raise ConfigError(
                 "bed.friction = 0.0: with frictionless grains, bed.wall_friction and "

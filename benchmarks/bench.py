@@ -41,7 +41,8 @@ from bed2d.sim.bed import Bed, with_stats
 from bed2d.sim.cache import get_bed
 from bed2d.sim.drop import drop, impact_setup
 from bed2d.spec import Config
-from bed2d.sim.world import add_grains, add_projectile, make_space, sum_projectile_impulses
+from bed2d.sim.projectile import add_projectile, sum_projectile_impulses
+from bed2d.sim.world import add_grains, make_space
 from bed2d.sim.drop import record_frames
 
 RESULTS = Path(__file__).parent / "results"

@@ -6,7 +6,7 @@ from PIL import Image
 
 from bed2d.output.animation import AnimationOptions, render_gif
 from bed2d.sim.drop import record_frames
-from bed2d.sim.world import projectile_mass
+from bed2d.sim.projectile import projectile_mass
 from bed2d.spec import G
 
 

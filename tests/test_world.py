@@ -8,7 +8,8 @@ import pymunk
 import pytest
 
 from bed2d.spec import Config
-from bed2d.sim.world import add_grains, add_projectile, make_space
+from bed2d.sim.projectile import add_projectile
+from bed2d.sim.world import add_grains, make_space
 
 
 @pytest.mark.parametrize("mu, mu_wall, mu_proj", [(0.5, 0.3, 0.8), (0.2, 0.6, 0.1)])

@@ -20,6 +20,7 @@ from matplotlib.collections import EllipseCollection, LineCollection  # noqa: E4
 from PIL import Image  # noqa: E402
 
 from ..record.frames import DEFAULT_FRAME_INTERVAL, DEFAULT_PLAYBACK, Frames  # noqa: E402, F401
+from ..shapes import rotated  # noqa: E402
 
 PROJECTILE_COLOR = (0.85, 0.1, 0.1)
 
@@ -96,15 +97,19 @@ def render_gif(frames: Frames, path: str | Path, stop_time: float, final_depth: 
     chains = LineCollection([], colors="white", zorder=3)
     if opts.force_chains:
         ax.add_collection(chains)
-    proj = plt.Circle((0, 0), frames.projectile_radius, color=PROJECTILE_COLOR, zorder=4)
+    outline = frames.projectile_outline
+    proj = (plt.Circle((0, 0), frames.projectile_radius, color=PROJECTILE_COLOR, zorder=4) if outline is None
+            else plt.Polygon(outline, closed=True, color=PROJECTILE_COLOR, zorder=4))
     ax.add_patch(proj)
+    lowest = frames.projectile_radius if frames.projectile_lowest is None else frames.projectile_lowest
     ax.axhline(frames.surface, color="0.6", lw=0.6, ls="--", zorder=2)
     bar = frames.projectile_radius * 2  # one projectile diameter
     bx, by = x0 + 0.04 * (x1 - x0), y0 + 0.05 * (y1 - y0)
     ax.plot([bx, bx + 0.01], [by + 0.03 * (y1 - y0)] * 2, color="white", lw=3, zorder=5)
     ax.text(bx + 0.0105, by + 0.025 * (y1 - y0), " 1 cm", color="white", fontsize=8, zorder=5)
     ax.plot([bx, bx + bar], [by] * 2, color=PROJECTILE_COLOR, lw=3, zorder=5)
-    ax.text(bx + bar, by - 0.005 * (y1 - y0), " D$_b$", color=PROJECTILE_COLOR, fontsize=8, zorder=5)
+    ax.text(bx + bar, by - 0.005 * (y1 - y0), " D$_b$" if outline is None else " W", color=PROJECTILE_COLOR,
+            fontsize=8, zorder=5)
     title = ax.text(0.02, 0.97, "", transform=ax.transAxes, color="white", fontsize=8, va="top", zorder=5,
                     family="monospace")
     ax.text(0.98, 0.97, f"colour: {label}" + ("\nlines: contact force" if opts.force_chains else ""),
@@ -115,7 +120,11 @@ def render_gif(frames: Frames, path: str | Path, stop_time: float, final_depth: 
         disks.set_offsets(frames.grains[i])
         disks.set_array(values(i))
         px, py = frames.projectile[i]
-        proj.center = (px, py)
+        if outline is None:
+            proj.center = (px, py)
+        else:   # the shape as it has turned
+            angle = frames.projectile_angle[i] if frames.projectile_angle else 0.0
+            proj.set_xy(rotated(outline, angle) + (px, py))
         if opts.force_chains:
             pos = np.vstack([frames.grains[i], [[px, py]]])
             c, f = frames.contacts[i], frames.normal_force[i]
@@ -127,7 +136,7 @@ def render_gif(frames: Frames, path: str | Path, stop_time: float, final_depth: 
             chains.set_linewidths(0.4 + 3.0 * w)
             chains.set_colors(np.column_stack([np.ones(len(w)), np.ones(len(w)), 0.6 + 0.4 * w, 0.2 + 0.8 * w])
                               if len(w) else "white")
-        z_cm = (py - frames.projectile_radius - frames.surface) * 100
+        z_cm = (py - lowest - frames.surface) * 100
         title.set_text(f"t = {t_since[i] * 1e3:6.1f} ms   ({slow_motion:.0f}x slower)\n"
                        f"v0 = {frames.impact_speed:.2f} m/s   z = {z_cm:5.2f} cm")
         fig.canvas.draw()

@@ -26,11 +26,14 @@ class Frames:
     impact_x: float
     impact_speed: float
     projectile_weight: float | None = None   # m g [N], under the bed's gravity
+    projectile_outline: np.ndarray | None = None   # (k, 2) vertices in its body frame [m]; None: a disk
+    projectile_lowest: float | None = None   # depth of its lowest point below its centroid at release [m]
     t_contact: float = 0.0              # release-to-contact time, so that t = time - t_contact
     time: list[float] = field(default_factory=list)
     grains: list[np.ndarray] = field(default_factory=list)       # (n, 2) float32 positions
     speed: list[np.ndarray] = field(default_factory=list)        # (n,) float32 grain speeds
     projectile: list[tuple[float, float]] = field(default_factory=list)
+    projectile_angle: list[float] = field(default_factory=list)  # [rad, counter-clockwise]
     contacts: list[np.ndarray] = field(default_factory=list)     # (k, 2) int32 body indices
     normal_force: list[np.ndarray] = field(default_factory=list)  # (k,) float32 [N]
 

@@ -123,7 +123,8 @@ class Run:
                           a_smooth=columns.get("a_smooth"), mass=meta["projectile_mass"],
                           diameter=cfg.projectile.diameter, height=cfg.drop.height,
                           rest_speed=cfg.drop.rest_speed, smoothing_time=cfg.drop.smoothing_time,
-                          status=meta["status"], gravity=cfg.bed.gravity)
+                          status=meta["status"], gravity=cfg.bed.gravity,
+                          angle=columns.get("angle"), omega=columns.get("omega"))
         return cls(config=cfg, trajectory=traj, bed_stats=meta.get("bed", {}),
                    wall_time=meta.get("wall_time") or float("nan"), steps=meta.get("steps", 0),
                    iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0),

@@ -1,7 +1,8 @@
 """The recorded trajectory of a drop and what follows from it (numpy and scipy only).
 
 Conventions follow Katsuragi & Durian (2007): z is the height of the
-projectile's bottom above the undisturbed local surface (z < 0 inside the bed),
+projectile's bottom above the undisturbed local surface (z < 0 inside the bed; of a shape that turns,
+its centroid's travel less the depth of its lowest point below the centroid at release),
 v = dz/dt (v < 0 while it penetrates), a = dv/dt, t = 0 at first contact.
 All quantities in SI units.
 """
@@ -16,10 +17,12 @@ from scipy.signal import savgol_filter
 
 from ..spec import G
 
-COLUMNS = ("t", "z", "v", "a", "a_smooth", "f_contact", "x")
-UNITS = {"t": "s", "z": "m", "v": "m/s", "a": "m/s^2", "a_smooth": "m/s^2", "f_contact": "N", "x": "m"}
+COLUMNS = ("t", "z", "v", "a", "a_smooth", "f_contact", "x", "angle", "omega")
+UNITS = {"t": "s", "z": "m", "v": "m/s", "a": "m/s^2", "a_smooth": "m/s^2", "f_contact": "N", "x": "m",
+         "angle": "rad", "omega": "rad/s"}
 """Columns of trajectory.csv: f_contact is the net vertical contact force on the projectile
-(upward positive), summed from its contact impulses; x its lateral position from the centre line."""
+(upward positive), summed from its contact impulses; x its lateral position from the centre line;
+angle its orientation (counter-clockwise, projectile.angle at release) and omega its angular velocity."""
 
 STOP_FIT_WINDOW = 0.004
 """Length [s] of the window before stoppage in which v(t) = accel_jump * (t - t_stop) is fitted."""
@@ -43,10 +46,15 @@ class Trajectory:
     status: str = "ok"       # "ok", "time_limit" (never came to rest) or "failed: <reason>"
     a_smooth: np.ndarray = field(default=None, repr=False)
     gravity: float = G       # the gravitational acceleration g it fell under [m/s^2]
+    angle: np.ndarray = field(default=None, repr=False)   # [rad]; None: zeros (a record without rotation)
+    omega: np.ndarray = field(default=None, repr=False)   # [rad/s]
 
     def __post_init__(self):
         if self.a_smooth is None:
             object.__setattr__(self, "a_smooth", smooth_acceleration(self.t, self.v, self.smoothing_time))
+        for name in ("angle", "omega"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.zeros_like(np.asarray(self.t, dtype=float)))
 
     def __len__(self) -> int:
         return len(self.t)
@@ -93,6 +101,8 @@ class DropSummary:
     peak_decel: float         # max of a_smooth [m/s^2]
     diameter: float           # D_b [m], for the dimensionless forms
     gravity: float = G        # g [m/s^2], for the dimensionless forms
+    drift: float = float("nan")     # lateral displacement from contact to the end of the record [m]
+    rotation: float = float("nan")  # turn from contact to the end of the record [rad, counter-clockwise]
 
     def dimensionless(self) -> dict[str, float]:
         """d/D_b, t_stop/sqrt(D_b/g), v0/sqrt(g D_b), accel_jump/g, peak_decel/g."""
@@ -108,11 +118,12 @@ class DropSummary:
 
     def to_dict(self) -> dict[str, float]:
         return {k: getattr(self, k) for k in (
-            "impact_speed", "measured_impact_speed", "final_depth", "stop_time", "accel_jump", "peak_decel")}
+            "impact_speed", "measured_impact_speed", "final_depth", "stop_time", "accel_jump", "peak_decel",
+            "drift", "rotation")}
 
 
 SUMMARY_UNITS = {"impact_speed": "m/s", "measured_impact_speed": "m/s", "final_depth": "m",
-                 "stop_time": "s", "accel_jump": "m/s^2", "peak_decel": "m/s^2"}
+                 "stop_time": "s", "accel_jump": "m/s^2", "peak_decel": "m/s^2", "drift": "m", "rotation": "rad"}
 
 
 def rest_index(traj: Trajectory) -> int | None:
@@ -138,10 +149,13 @@ def summarize(traj: Trajectory) -> DropSummary:
     contact = traj.t >= 0
     measured_v0 = float(-traj.v[np.argmax(contact)]) if contact.any() else float("nan")
     peak = float(np.max(traj.a_smooth[contact])) if contact.any() else float("nan")
+    first = int(np.argmax(contact)) if contact.any() else 0
+    turn = {"drift": float(traj.x[-1] - traj.x[first]) if len(traj) else float("nan"),
+            "rotation": float(traj.angle[-1] - traj.angle[first]) if len(traj) else float("nan")}
     i_rest = rest_index(traj)
     if i_rest is None:
         return DropSummary(v0, measured_v0, float(-traj.z[-1]), float("nan"), float("nan"), peak,
-                           traj.diameter, traj.gravity)
+                           traj.diameter, traj.gravity, **turn)
     final_depth = float(-np.mean(traj.z[i_rest:]))
     rebound = float(np.max(np.abs(traj.v[i_rest:])))
     threshold = max(2 * rebound, 2 * traj.rest_speed)
@@ -159,4 +173,4 @@ def summarize(traj: Trajectory) -> DropSummary:
     if not math.isfinite(jump):
         before = (traj.t >= max(0.0, t_rest - STOP_FIT_WINDOW)) & (traj.t < t_rest)
         jump = float(np.mean(traj.a[before])) if before.any() else float("nan")
-    return DropSummary(v0, measured_v0, final_depth, stop_time, jump, peak, traj.diameter, traj.gravity)
+    return DropSummary(v0, measured_v0, final_depth, stop_time, jump, peak, traj.diameter, traj.gravity, **turn)

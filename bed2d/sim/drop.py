@@ -26,12 +26,13 @@ import numpy as np
 from .bed import Bed, packing_under, settling_fields
 from ..progress import Progress
 from ..record import Run, versions
-from ..spec import Config
+from .. import shapes
+from ..spec import Config, ProjectileSpec
 from ..record.trajectory import Trajectory
 from .engine import Engine, make_engine
 from .source import drop_source
 from .writers import FrameRecorder
-from .world import projectile_mass
+from .projectile import projectile_mass
 
 START_GAP_FRACTION = 0.05
 """The projectile starts at least this fraction of the smallest grain diameter above the surface."""
@@ -134,10 +135,11 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     engine = make_engine(solver.engine, spec, solver, bed.radius, bed.position, bed.angle, bed.velocity,
                          bed.angular_velocity)
     x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
-    radius = cfg.projectile.diameter / 2
-    engine.add_projectile(cfg.projectile, (x0, bottom0 + radius), (0.0, -speed0))
+    # z is the centroid's height less the depth of the lowest point below it at release (a disk's radius)
+    lowest = shapes.extent(cfg.projectile, math.radians(cfg.projectile.angle))[0]
+    engine.add_projectile(cfg.projectile, (x0, bottom0 + lowest), (0.0, -speed0))
     mass = projectile_mass(spec, cfg.projectile)
-    checker = FailureCheck(engine, radius, bed)
+    checker = FailureCheck(engine, cfg.projectile, bed)
     freezer = FarGrainFreezer(engine, dspec.freeze_beyond * cfg.projectile.diameter,
                               dspec.rest_speed) if dspec.freeze_beyond > 0 else None
 
@@ -160,7 +162,8 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
         x, y, vx, vy = engine.projectile_state()
         if n % stride == 0:
             jy = engine.projectile_impulse()[1]
-            rows.append((n * dt, y - radius - surface, vy, (vy - v_before) / dt, jy / dt, x - spec.width / 2))
+            rows.append((n * dt, y - lowest - surface, vy, (vy - v_before) / dt, jy / dt, x - spec.width / 2,
+                         *engine.projectile_rotation()))
         state = None
         for writer in writers:
             if n % writer.period == 0:
@@ -168,24 +171,24 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                 writer(state)
         reason = checker.projectile(n) or (checker.grains(n) if n % CHECK_EVERY == 0 else None)
         if freezer is not None and n % CHECK_EVERY == 0 and not reason:
-            freezer.update(checker.last_state, depth=surface - (y - radius))
+            freezer.update(checker.last_state, depth=surface - (y - lowest))
             most_frozen = max(most_frozen, freezer.n_frozen)
         if reason:
             status = f"failed: {reason}"
             break
-        if rest.update(y - radius - surface, math.sqrt(vx**2 + vy**2)):
+        if rest.update(y - lowest - surface, math.sqrt(vx**2 + vy**2)):
             status = "ok"
             break
         if n % 100 == 0:
             progress.update(100)
     progress.close()
 
-    data = np.array(rows, dtype=float).reshape(-1, 6)
+    data = np.array(rows, dtype=float).reshape(-1, 8)
     t_contact = rest.contact_time(dt)
     traj = Trajectory(t=data[:, 0] - t_contact, z=data[:, 1], v=data[:, 2], a=data[:, 3],
                       f_contact=data[:, 4], x=data[:, 5], mass=mass, diameter=cfg.projectile.diameter,
                       height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
-                      status=status, gravity=spec.gravity)
+                      status=status, gravity=spec.gravity, angle=data[:, 6], omega=data[:, 7])
     wall = time.perf_counter() - wall_start
     packing = packing_under(bed, x0, cfg.projectile.diameter)
     return Run(config=cfg, trajectory=traj, bed_stats={**bed.stats, **packing}, wall_time=wall, steps=n,
@@ -194,23 +197,31 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
 
 
 class FailureCheck:
-    """Detects lost grains, a projectile through the floor or a wall, deep overlaps and non-finite state."""
+    """Detects lost grains, a projectile through the floor or a wall, a grain inside the projectile, deep
+    overlaps and non-finite state."""
 
-    def __init__(self, engine: Engine, radius: float, bed: Bed):
+    def __init__(self, engine: Engine, projectile: ProjectileSpec, bed: Bed):
         self.engine = engine
         self.last_state: dict[str, np.ndarray] | None = None
         self.peak_overlap = 0.0  # the deepest overlap any check has seen [m]
         self.width = bed.spec.width
         self.d_min = bed.spec.min_grain_diameter
-        self.radius = radius
+        self.shape = projectile
+        self.radius = projectile.diameter / 2
+        self.outline = shapes.outline(projectile)  # None: a disk
 
     def projectile(self, step: int) -> str | None:
         x, y, _, _ = self.engine.projectile_state()
         if not (math.isfinite(x) and math.isfinite(y)):
             return f"projectile position not finite at step {step}"
-        if y < self.radius - MAX_OVERLAP_FRACTION * self.d_min:
+        if self.outline is None:
+            low, left, right = y - self.radius, x - self.radius, x + self.radius
+        else:
+            v = shapes.rotated(self.outline, self.engine.projectile_rotation()[0]) + (x, y)
+            low, left, right = v[:, 1].min(), v[:, 0].min(), v[:, 0].max()
+        if low < -MAX_OVERLAP_FRACTION * self.d_min:
             return f"projectile passed through the floor at step {step}"
-        if not (self.radius - self.d_min < x < self.width - self.radius + self.d_min):
+        if not (-self.d_min < left and right < self.width + self.d_min):
             return f"projectile passed through a side wall at step {step}"
         return None
 
@@ -223,6 +234,10 @@ class FailureCheck:
         lost = (x < -self.d_min) | (x > self.width + self.d_min) | (y < -self.d_min)
         if lost.any():
             return f"{int(lost.sum())} grain(s) left the container at step {step}"
+        x, y, _, _ = self.engine.projectile_state()
+        swallowed = shapes.inside(self.shape, (x, y), self.engine.projectile_rotation()[0], pos)
+        if swallowed.any():
+            return f"{int(swallowed.sum())} grain(s) inside the projectile at step {step}"
         deepest = self.engine.max_overlap()
         self.peak_overlap = max(self.peak_overlap, deepest)
         if deepest > MAX_OVERLAP_FRACTION * self.d_min:

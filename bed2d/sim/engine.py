@@ -21,7 +21,7 @@ class Engine(Protocol):
 
     def add_projectile(self, projectile: ProjectileSpec, position: tuple[float, float],
                        velocity: tuple[float, float]) -> None:
-        """Add the projectile disk [m, m/s]."""
+        """Add the projectile [m, m/s]: a disk, or a polygon where the engine supports it."""
 
     def step(self, dt: float) -> None:
         """Advance the world by dt [s]."""
@@ -37,6 +37,9 @@ class Engine(Protocol):
 
     def projectile_state(self) -> tuple[float, float, float, float]:
         """x, y [m] and vx, vy [m/s] of the projectile's centre."""
+
+    def projectile_rotation(self) -> tuple[float, float]:
+        """The projectile's angle [rad, counter-clockwise] and angular velocity [rad/s]."""
 
     def projectile_impulse(self) -> tuple[float, float]:
         """Impulse [N s] of the contacts on the projectile over the last step (NaN where the engine cannot

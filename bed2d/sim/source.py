@@ -16,8 +16,9 @@ BED_MODULES = ("sim/world.py", "sim/geometry.py", "sim/bed.py", "sim/engine.py",
                "sim/engines/box2d_engine.py")
 """What a settled bed depends on beyond its spec: the world, the pour and the settling. (bed2d/spec.py is
 not here: what it decides reaches a bed or a drop only through the spec's values, which the keys hold.)"""
-DROP_MODULES = BED_MODULES + ("sim/drop.py", "record/trajectory.py")
-"""What a recorded drop and its summary depend on: the bed's modules, the drop loop, the summary."""
+DROP_MODULES = BED_MODULES + ("sim/projectile.py", "shapes.py", "sim/drop.py", "record/trajectory.py")
+"""What a recorded drop and its summary depend on: the bed's modules, the projectile and its shape, the drop
+loop, the summary."""
 
 
 def source_digest(modules: tuple[str, ...], root: Path = PACKAGE) -> str:

@@ -1,7 +1,7 @@
-"""The pymunk world: container, grains, projectile, materials and solver settings.
+"""The pymunk world: container, grains, materials and solver settings (the projectile: :mod:`.projectile`).
 
-With :mod:`bed2d.sim.bed`, :mod:`bed2d.sim.drop` and :mod:`bed2d.sim.writers`, the only modules
-that import pymunk. A space is always built from plain arrays (a :class:`bed2d.sim.bed.Bed`),
+With :mod:`bed2d.sim.bed`, :mod:`bed2d.sim.drop`, :mod:`.projectile` and :mod:`bed2d.sim.writers`, the
+only modules that import pymunk. A space is always built from plain arrays (a :class:`bed2d.sim.bed.Bed`),
 so a bed fresh from settling and one loaded from the cache give the same drop.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-from ..spec import BedSpec, ProjectileSpec, SolverSpec, drop_solver_iterations
+from ..spec import BedSpec, SolverSpec, drop_solver_iterations
 
 WALL_HEIGHT_FACTOR = 4.0
 """Side walls reach this many fill depths up, so that no splash leaves the box."""
@@ -101,46 +101,6 @@ def add_grains(space: pymunk.Space, bed: BedSpec, radius: np.ndarray, position: 
         space.add(body, shape)
         bodies.append(body)
     return bodies
-
-
-def add_projectile(space: pymunk.Space, bed: BedSpec, projectile: ProjectileSpec,
-                   position: tuple[float, float], velocity: tuple[float, float]) -> pymunk.Body:
-    r = projectile.diameter / 2
-    mass = projectile_mass(bed, projectile)
-    body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0.0, r))
-    body.position = position
-    body.velocity = velocity
-    shape = pymunk.Circle(body, r)
-    shape.friction = partner_friction(bed, projectile.friction)
-    shape.elasticity = math.sqrt(bed.restitution)
-    shape.collision_type = PROJECTILE_COLLISION_TYPE
-    space.add(body, shape)
-    return body
-
-
-PROJECTILE_COLLISION_TYPE = 1
-"""Collision type of the projectile's shape, to collect its contact impulses in a post-solve callback."""
-
-
-def sum_projectile_impulses(space: pymunk.Space) -> list[float]:
-    """Make ``space`` add the contact impulses on the projectile into the returned [x, y] on every
-    step; the caller zeroes it before a step."""
-    impulse = [0.0, 0.0]
-
-    def add_impulse(arbiter: pymunk.Arbiter, space, data) -> None:
-        # post_solve sees every contact of the step, also one that ends within it (each_arbiter
-        # after the step can miss those); shapes[0] is the projectile's, total_impulse acts on it.
-        j = arbiter.total_impulse
-        impulse[0] += j.x
-        impulse[1] += j.y
-
-    space.on_collision(PROJECTILE_COLLISION_TYPE, None, post_solve=add_impulse)
-    return impulse
-
-
-def projectile_mass(bed: BedSpec, projectile: ProjectileSpec) -> float:
-    """Mass of the projectile disk [kg]."""
-    return projectile.density * bed.thickness * math.pi * (projectile.diameter / 2) ** 2
 
 
 def batch_buffer() -> pymunk.batch.Buffer:

@@ -6,11 +6,14 @@ animation, only at the frame interval, through the engine's batch reads.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .. import shapes
 from ..record.frames import Frames
 from ..spec import ProjectileSpec
-from .world import projectile_mass
+from .projectile import projectile_mass
 
 
 class FrameRecorder:
@@ -28,9 +31,12 @@ class FrameRecorder:
         """Called by drop() once, before the first step."""
         x, _, _, _ = state.engine.projectile_state()
         spec = self.bed.spec
-        self.frames = Frames(radius=self.bed.radius.copy(), projectile_radius=self.projectile.diameter / 2,
+        p = self.projectile
+        self.frames = Frames(radius=self.bed.radius.copy(), projectile_radius=p.diameter / 2,
                              width=spec.width, surface=state.surface, impact_x=x, impact_speed=self.impact_speed,
-                             projectile_weight=projectile_mass(spec, self.projectile) * spec.gravity)
+                             projectile_weight=projectile_mass(spec, p) * spec.gravity,
+                             projectile_outline=shapes.outline(p),
+                             projectile_lowest=shapes.extent(p, math.radians(p.angle))[0])
 
     def __call__(self, state) -> None:
         data = state.engine.read_grains()
@@ -42,5 +48,6 @@ class FrameRecorder:
         f.speed.append(np.sqrt((data["velocity"] ** 2).sum(axis=1)).astype(np.float32))
         x, y, _, _ = state.engine.projectile_state()
         f.projectile.append((x, y))
+        f.projectile_angle.append(state.engine.projectile_rotation()[0])
         f.contacts.append(np.asarray(pairs).astype(np.int32))
         f.normal_force.append(np.asarray(force).astype(np.float32))

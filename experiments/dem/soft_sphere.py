@@ -45,7 +45,7 @@ from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, poured_grains, with_stats
 from bed2d.sim.drop import RestTest, impact_setup
 from bed2d.sim.source import source_digest
-from bed2d.sim.world import projectile_mass
+from bed2d.sim.projectile import projectile_mass
 from bed2d.spec import Config, ConfigError
 
 ENGINE = "lammps"

@@ -25,7 +25,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ...spec import BedSpec, ConfigError, ProjectileSpec, SolverSpec
-from ..world import WALL_HEIGHT_FACTOR, projectile_mass
+from ..projectile import projectile_mass
+from ..world import WALL_HEIGHT_FACTOR
 
 try:
     import pyb2d3 as b2d
@@ -102,6 +103,9 @@ class Box2DEngine:
         (x, y), (vx, vy) = self.body.position, self.body.linear_velocity
         u = self.unit
         return float(x) * u, float(y) * u, float(vx) * u, float(vy) * u
+
+    def projectile_rotation(self) -> tuple[float, float]:
+        return float(self.body.angle), float(self.body.angular_velocity)  # a disk only (bed2d.spec.Config)
 
     def projectile_impulse(self) -> tuple[float, float]:
         return math.nan, math.nan

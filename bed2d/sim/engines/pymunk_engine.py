@@ -13,7 +13,8 @@ import pymunk
 
 from ...spec import BedSpec, ProjectileSpec, SolverSpec
 from .. import world
-from ..world import BodyReader, add_grains, add_projectile, batch_buffer, sum_projectile_impulses
+from ..projectile import add_projectile, sum_projectile_impulses
+from ..world import BodyReader, add_grains, batch_buffer
 
 
 class PymunkEngine:
@@ -41,6 +42,9 @@ class PymunkEngine:
     def projectile_state(self) -> tuple[float, float, float, float]:
         p, v = self.body.position, self.body.velocity
         return p.x, p.y, v.x, v.y
+
+    def projectile_rotation(self) -> tuple[float, float]:
+        return self.body.angle, self.body.angular_velocity
 
     def projectile_impulse(self) -> tuple[float, float]:
         return self._impulse[0], self._impulse[1]
