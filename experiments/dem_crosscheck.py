@@ -76,7 +76,7 @@ def main(argv=None) -> int:
         base = (with_overrides(quick_config(), args.set) if args.quick and not args.config
                 else load_config(args.config, args.set))
         if ENGINE in args.engines:
-            lammps_binary()
+            lammps_binary(base.projectile)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -106,6 +106,9 @@ def test_bad_arguments_are_one_line_errors():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip() == "error: --overlap = 0.0: must be in (0, 0.2)"
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--set",
+                           "projectile.shape=plate"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "the DEM drops a freely turning disk" in proc.stderr
 
 
 def _crosscheck(out, env, *args):

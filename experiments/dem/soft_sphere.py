@@ -88,8 +88,12 @@ class SoftModel:
         return cls(kn=kn, kt=tangential * kn, restitution=restitution, dt=record / every, record_every=every)
 
 
-def lammps_binary() -> tuple[list[str], dict]:
-    """The command that runs LAMMPS's executable and its environment, or a one-line error."""
+def lammps_binary(projectile=None) -> tuple[list[str], dict]:
+    """The command that runs LAMMPS's executable and its environment, or a one-line error (also for a
+    ``projectile`` other than the freely turning disk that this DEM drops)."""
+    if projectile is not None and (projectile.shape, projectile.rotation) != ("disk", "free"):
+        raise ConfigError(f"projectile.shape = {projectile.shape!r}, projectile.rotation = {projectile.rotation!r}: "
+                          "the DEM drops a freely turning disk only")
     try:
         import lammps  # noqa: F401 -- only to find the package
     except ImportError:
