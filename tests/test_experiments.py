@@ -11,7 +11,7 @@ import pytest
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_"))
 OWN_TESTS = {"scaling.py": "test_scaling.py", "dem_crosscheck.py": "test_dem_crosscheck.py",
-             "resolution.py": "test_resolution.py"}
+             "resolution.py": "test_resolution.py", "shapes.py": "test_shapes.py"}
 """Scripts whose --quick run is a test of its own (which also checks what they print): not run twice."""
 
 

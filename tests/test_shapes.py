@@ -1,9 +1,12 @@
 """Intruder shapes: their geometry, their rules, their bodies, their drops, their record and their GIF."""
 
+import csv
 import json
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pymunk
@@ -183,3 +186,33 @@ def test_the_command_line_drops_a_nose_and_animates_a_plate(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "bed2d", "drop", "--set", "projectile.shape=nose", "--set",
                            "projectile.half_angle=95", "--out", str(tmp_path / "bad")], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "projectile.half_angle = 95.0" in proc.stderr
+
+
+EXPERIMENTS = Path(__file__).parents[1] / "experiments"
+
+
+def test_the_shape_study_plans_every_shape_and_refuses_an_unknown_one(tmp_path):
+    script = str(EXPERIMENTS / "shapes.py")
+    proc = subprocess.run([sys.executable, script, "--plan", "--out", str(tmp_path)], capture_output=True, text=True,
+                          timeout=60)
+    names = [line.split(":")[0] for line in proc.stdout.splitlines()[:-1]]
+    assert proc.returncode == 0 and names[:7] == ["disk", "nose-15", "nose-30", "nose-45", "nose-60", "square", "plate"]
+    assert "nose-30-free-tilt-5" in names and not any(tmp_path.iterdir())
+    proc = subprocess.run([sys.executable, script, "--plan", "--settings", "cone"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--settings cone: unknown" in proc.stderr
+
+
+@pytest.mark.slow
+def test_the_quick_shape_study_fixes_or_frees_the_turn_as_asked(tmp_path, cache_dir):
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "shapes.py"), "--quick", "--out", str(tmp_path)],
+                          capture_output=True, text=True, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert str(tmp_path) in proc.stdout and (tmp_path / "shapes.png").exists()
+    rows = {r["setting"]: r for r in csv.DictReader((tmp_path / "shapes.csv").open())}
+    assert list(rows) == ["disk", "nose-30", "plate", "nose-30-free-tilt-5"]
+    assert all(int(r["n_drops"]) == 6 and int(r["n_beds"]) == 2 for r in rows.values())
+    assert all(float(rows[n]["rotation/deg"]) == 0 for n in ("disk", "nose-30", "plate"))   # rotation fixed
+    assert float(rows["nose-30-free-tilt-5"]["rotation/deg"]) > 0 and rows["nose-30"]["half_angle"] == "30"
+    assert float(rows["nose-30"]["final_depth/D_b"]) > float(rows["plate"]["final_depth/D_b"])

@@ -1,0 +1,98 @@
+"""The shape study's parts (experiments/shapes.py): the shapes, their sweeps, the turn of the free ones.
+
+Every shape is W = D_b wide at release and has the disk's mass per width (projectile.mass = 'disk'), so
+they compare at equal m/W; every dimensionless number is in units of W and sqrt(W/g).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from scaling_laws.study import Control, relative_cost, run_setting, setting_config
+
+from bed2d import Config
+from bed2d.analysis import mean_over_realizations
+from bed2d.execution.sweep import SweepSpec
+
+FIXED = {"disk": {}, **{f"nose-{a}": {"shape": "nose", "half_angle": float(a)} for a in (15, 30, 45, 60)},
+         "square": {"shape": "plate", "aspect": 1.0}, "plate": {"shape": "plate", "aspect": 0.25}}
+FREE = {f"nose-{a}-free{'-tilt-5' if tilt else ''}": {"shape": "nose", "half_angle": float(a), "angle": float(tilt),
+                                                     "rotation": "free"}
+        for a in (15, 30, 45, 60) for tilt in (0, 5)}
+SETTINGS = {**{name: {**kw, "rotation": "fixed"} for name, kw in FIXED.items()}, **FREE}
+QUICK = ("disk", "nose-30", "plate", "nose-30-free-tilt-5")
+TURNED = math.radians(10)
+"""A drop whose intruder turned by more than this from contact to rest counts as turned."""
+_AS_GIVEN = Control("shape", "shape", (), (), lambda cfg, x: cfg, {})
+
+
+def setting(base: Config, name: str, max_speed: float, box_rules: bool) -> Config:
+    """The base with the setting's projectile, in the scaling study's box (16 W wide, 2 W below the
+    deepest expected stop; deepened on a drop that comes nearer)."""
+    return setting_config(base.replace(projectile=SETTINGS[name]), _AS_GIVEN, 0.0, max_speed, box_rules)
+
+
+def plan_line(name: str, cfg: Config, spec: SweepSpec) -> tuple[str, float]:
+    n = len(spec.configs(cfg))
+    cost = relative_cost(cfg, Config()) * n
+    return (f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {cfg.drop_iterations} "
+            f"iterations, {n} drops, about {cost:.3g} default drops"), cost
+
+
+def run(name: str, cfg: Config, spec: SweepSpec, out: Path, options, box_rules: bool, **sweep) -> tuple[dict, list]:
+    """One setting's sweep and its numbers (scaling.csv's columns), with how much its drops turned."""
+    row, runs = run_setting(cfg, spec, out / name, options, box_rules, **sweep)
+    p = cfg.projectile
+    row = {"setting": name, "shape": p.shape, "half_angle": p.half_angle if p.shape == "nose" else math.nan,
+           "aspect": p.aspect if p.shape == "plate" else math.nan, "angle": p.angle, "rotation": p.rotation, **row}
+    if runs:
+        top = max(r.summary.impact_speed for r in runs)
+        at_top = [r for r in runs if math.isclose(r.summary.impact_speed, top, rel_tol=1e-6)]
+        for key, of in (("rotation/deg", lambda r: math.degrees(abs(r.summary.rotation))),
+                        ("drift/W", lambda r: r.summary.drift / p.diameter)):
+            row[key], row[f"{key}_se"], _ = mean_over_realizations([of(r) for r in at_top],
+                                                                   [r.config.bed.seed for r in at_top])
+        row["turned_fraction"] = float(np.mean([abs(r.summary.rotation) > TURNED for r in runs]))
+    return row, runs
+
+
+def turn_against_depth(runs, width: float) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """Each drop's (impact speed [V_c], depth [W], turn since contact [deg]) from contact to rest."""
+    out = []
+    for r in runs:
+        t = r.trajectory
+        after = t.t >= 0
+        v_c = math.sqrt(r.config.bed.gravity * width)
+        out.append((r.summary.impact_speed / v_c, -t.z[after] / width,
+                    np.degrees(t.angle[after] - t.angle[np.argmax(after)])))
+    return out
+
+
+def figure(rows: list[dict], runs_by_setting: dict, out: Path) -> Path:
+    """shapes.png: the final depth at the top speed and d1, k/m of each shape; the free noses' turn
+    against depth."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    names = [r["setting"] for r in rows]
+    for ax, q in zip(axes[:2], ("final_depth/D_b", "(k/m)/(g/D_b)")):
+        y = [r.get(q, math.nan) for r in rows]
+        e = [r.get(f"{q}_se", math.nan) for r in rows]
+        ax.errorbar(range(len(rows)), y, np.nan_to_num(e), marker="o", ls="none", capsize=3)
+        ax.set_xticks(range(len(rows)), names, rotation=60, ha="right", fontsize=7)
+        ax.set_ylabel(q.replace("D_b", "W") + (" at the top speed" if q.startswith("final") else ""))
+    for k, (name, runs) in enumerate((n, r) for n, r in runs_by_setting.items() if SETTINGS[n]["rotation"] == "free"):
+        for j, (_, depth, turn) in enumerate(turn_against_depth(runs, runs[0].config.projectile.diameter)):
+            axes[2].plot(depth, turn, color=f"C{k}", lw=0.7, label=name if j == 0 else None)
+    axes[2].set_xlabel("depth [W]"), axes[2].set_ylabel("turn since contact [deg]")
+    axes[2].legend(fontsize=6)
+    fig.tight_layout()
+    path = out / "shapes.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
