@@ -1,6 +1,6 @@
 # Two commands do all the set-up on a machine with Python 3.11+:
 #   make demo   installs bed2d in .venv and runs its main job on the embedded default
-#   make test   installs the test extra and runs the test suite (all but the physics trend suite)
+#   make test   installs the test extra and runs the test suite (all but the physics trend suite) on every core
 #   make test-trends  the physics trend suite: `bed2d check --scaling` on the default, one test per trend
 PYTHON ?= python3
 VENV := .venv
@@ -21,7 +21,7 @@ demo: venv
 
 test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -m "not trends" --cov=bed2d --cov-report=term:skip-covered
+	$(BIN)/python -m pytest -n auto -m "not trends" --cov=bed2d --cov-report=term:skip-covered
 
 test-trends: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -29,7 +29,7 @@ test-trends: $(BIN)/python
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest -n auto -m "not slow"
 
 clean:
 	rm -rf $(VENV) out
