@@ -43,8 +43,11 @@ class AnimationOptions:
 
 
 def view_box(frames: Frames, final_depth: float, whole_bed: bool) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) [m] shown: around the impact by default, the whole bed on request."""
-    top = frames.surface + 2.5 * frames.projectile_radius
+    """(x0, x1, y0, y1) [m] shown: around the impact by default, the whole bed on request; a shape taller
+    than its width (a sharp nose) widens the top margin to its farthest vertex."""
+    outline = frames.projectile_outline
+    reach = frames.projectile_radius if outline is None else float(np.hypot(*outline.T).max())
+    top = frames.surface + 2.5 * max(frames.projectile_radius, reach)
     if whole_bed:
         return 0.0, frames.width, 0.0, top
     half = 5 * frames.projectile_radius
