@@ -50,6 +50,10 @@ def test_the_saturating_form_recovers_its_limit_with_an_interval_that_holds_it()
     assert row["y_inf"] == pytest.approx(1.8, abs=1e-3)
     assert row["default_from_limit"] == pytest.approx((1.8 - 4.0 / 8 ** 1.5) / 1.8 - 1, abs=1e-3)
     assert row["grains exponent"] > 0 and math.isnan(row["size exponent"])   # no size rows
+    rows += [{"family": "size", "value": r, "n_drops": 24, "n_beds": 4, "final_depth/D_b": 1.0 * r ** 0.3,
+              "final_depth/D_b_se": 0.01} for r in (5.0, 12.0)]   # with the base's row, 3 settings: a power law
+    sized = {f["quantity"]: f for f in limits(rows, 8.0)}["final_depth/D_b"]
+    assert math.isfinite(sized["size exponent"]) and sized["y_inf"] == pytest.approx(1.8, abs=1e-3)
 
 
 def _run(seed, height, depth, speed=None):

@@ -93,7 +93,9 @@ def limits(rows: list[dict], default_ratio: float) -> list[dict]:
     for q in LIMIT_QUANTITIES:
         row = {"quantity": q}
         for family in FAMILIES:
-            mine = sorted((r for r in rows if r["family"] == family.name), key=lambda r: r["value"])
+            # the base (the default's D_b/d) is one configuration in both families: the grains' run holds it
+            mine = sorted((r for r in rows if r["family"] == family.name or (
+                r["family"] == GRAINS.name and math.isclose(r["value"], default_ratio))), key=lambda r: r["value"])
             ratio = [r["value"] for r in mine]
             y, se = [r.get(q, math.nan) for r in mine], [r.get(f"{q}_se", math.nan) for r in mine]
             law = fit_power_law(ratio, y, se, sum(r["n_drops"] for r in mine),
