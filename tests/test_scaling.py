@@ -14,8 +14,8 @@ EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
 from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
-                                collapse_scatter, deepened, expected_depth, fit_power_law, height_exponents,
-                                setting_config)
+                                collapse_scatter, control_values, deepened, expected_depth, fit_power_law,
+                                height_exponents, setting_config)
 
 from types import SimpleNamespace  # noqa: E402
 
@@ -72,6 +72,10 @@ def measured_depths() -> dict[tuple[str, float], float]:
         if len(cells) == 13 and " = " in cells[0] and cells[0].split(" = ")[0] in symbols:
             symbol, value = cells[0].split(" = ")
             out[(symbols[symbol], float(value))] = float(cells[8].split(" ± ")[0])
+    for name, control in CONTROLS.items():   # the base is one configuration, listed once (as g/g0 = 1)
+        base = control_values(Config())[name]
+        if base in control.values:
+            out.setdefault((name, base), out[("gravity", 1.0)])
     return out
 
 
