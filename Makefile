@@ -21,7 +21,7 @@ demo: venv
 
 test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -n auto --dist worksteal -m "not trends" --cov=bed2d --cov-report=term:skip-covered
+	$(BIN)/python -m pytest -n auto -m "not trends" --cov=bed2d --cov-report=term:skip-covered
 
 test-trends: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -29,7 +29,7 @@ test-trends: $(BIN)/python
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -n auto --dist worksteal -m "not slow"
+	$(BIN)/python -m pytest -n auto -m "not slow"
 
 clean:
 	rm -rf $(VENV) out
