@@ -234,8 +234,8 @@ class FailureCheck:
         lost = (x < -self.d_min) | (x > self.width + self.d_min) | (y < -self.d_min)
         if lost.any():
             return f"{int(lost.sum())} grain(s) left the container at step {step}"
-        x, y, _, _ = self.engine.projectile_state()
-        swallowed = shapes.inside(self.shape, (x, y), self.engine.projectile_rotation()[0], pos)
+        px, py, _, _ = self.engine.projectile_state()
+        swallowed = shapes.inside(self.shape, (px, py), self.engine.projectile_rotation()[0], pos)
         if swallowed.any():
             return f"{int(swallowed.sum())} grain(s) inside the projectile at step {step}"
         deepest = self.engine.max_overlap()
