@@ -43,6 +43,9 @@ DEPTH_EXPONENTS = {"density": 0.72, "friction": -0.09, "size": 0.32}
 DEEPEST_BELOW_MEAN = 0.25
 """How far [D_b] the deepest of a setting's beds goes below their mean at the top speed (the base: 0.22,
 docs/scaling.md): the fill makes room for it."""
+STOP_TIME_EXPONENTS = {"density": 0.32, "friction": -0.07, "size": 0.13}
+"""t_stop/T_c ~ (rho_b/rho_g)^0.32 mu^-0.07 (D_b/d)^0.13 (docs/scaling.md): a drop's steps follow its stop
+time, which the cost guess must count (without it rho_b/rho_g = 12 was planned at a third of its cost)."""
 MAX_DEEPENINGS = 2
 """How many times a setting whose drops came too near the floor is run again in a deeper box."""
 
@@ -146,11 +149,14 @@ def deepened(cfg: Config, runs) -> Config | None:
 
 
 def relative_cost(cfg: Config, base: Config) -> float:
-    """A drop's cost against the base's: grains^1.31 (docs/performance.md) x the iterations' ratio x steps."""
+    """A drop's cost against the base's: grains^1.31 (docs/performance.md) x the iterations' ratio x steps,
+    the steps from the time scale sqrt(D_b/g) and the stop time in it (STOP_TIME_EXPONENTS)."""
     grains = (cfg.bed.width * cfg.bed.fill_depth) / (base.bed.width * base.bed.fill_depth) * \
         (base.bed.grain_diameter / cfg.bed.grain_diameter) ** 2
-    steps = math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
-                      * base.bed.gravity / cfg.bed.gravity)
+    here, there = control_values(cfg), control_values(base)
+    stop = math.prod((max(here[name], 0.05) / there[name]) ** b for name, b in STOP_TIME_EXPONENTS.items())
+    steps = stop * math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
+                             * base.bed.gravity / cfg.bed.gravity)
     return grains ** 1.31 * cfg.drop_iterations / base.drop_iterations * steps
 
 
