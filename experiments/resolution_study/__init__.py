@@ -43,8 +43,10 @@ ARMS = {"iterations-x2": lambda cfg: cfg.replace(solver={"iterations": 2 * cfg.d
 """The solver against physics: the finest setting's drops again on its very same beds, each arm about
 twice a drop's cost."""
 ARM_COST = 2 + 2
-DEFAULT_DROP_SECONDS = 21.0
-"""One core's wall time of a default drop on pymunk, two drops at a time on 2 cores (docs/resolution.md)."""
+DEFAULT_DROP_SECONDS = 30.0
+"""One core's wall time [s] of a default drop on pymunk, two drops at a time on 2 cores: the scaling study's
+rho_b/rho_g = 3 drops took 38 s in a 7.6 cm pile at 70 iterations (docs/scaling.md), 30 s scaled to the
+default's 7.2 cm and 60."""
 
 
 def arm_spec(spec: SweepSpec, cfg: Config) -> SweepSpec:
