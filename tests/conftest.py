@@ -1,5 +1,7 @@
 """Shared fixtures: a tiny bed (about 120 grains) that settles in a few seconds, cached per test session."""
 
+import os
+
 import pytest
 
 from bed2d.spec import Config, quick_config
@@ -10,9 +12,21 @@ def tiny_config(**sections) -> Config:
     return quick_config(**sections)
 
 
+def pytest_collection_modifyitems(items):
+    # the long simulations first: on several workers (make test's -n auto) none is left to run alone at the end
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture(scope="session")
 def cache_dir(tmp_path_factory):
-    return tmp_path_factory.mktemp("bedcache")
+    """One bed cache for the session, shared by its xdist workers: a bed settles once, not once a worker
+    (entries are written atomically, so two workers settling the same bed leave one good file)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the workers' basetemps sit side by side in one folder
+    path = root / "bedcache"
+    path.mkdir(exist_ok=True)
+    return path
 
 
 @pytest.fixture(scope="session")

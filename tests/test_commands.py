@@ -37,6 +37,7 @@ def tiny_sweep(tmp_path_factory, tiny_toml, cache_dir):
     return code, out
 
 
+@pytest.mark.slow
 def test_sweep_writes_runs_and_groups(tiny_sweep):
     code, out = tiny_sweep
     assert code == 0
@@ -155,6 +156,7 @@ def test_reproduce_with_no_cache_leaves_the_cache_untouched(tiny_toml, tmp_path,
         assert name in printed
 
 
+@pytest.mark.slow
 def test_reproduce_without_the_gif_reuses_its_drops(tiny_toml, tmp_path, cache_dir, capsys):
     args = ["reproduce", "--config", str(tiny_toml), "--out", str(tmp_path), "--seeds", "1", "2", "--heights", "4",
             "--max-speed", "6", "--bootstrap", "20", "--quiet", "--no-gif", "--cache-dir", str(cache_dir)]
