@@ -90,6 +90,24 @@ def _study(name):
     return module
 
 
+def test_stop_time_in_t_c_and_v_c_does_not_see_gravity(tiny_runs):
+    # the same drop in time units twice as short (4 g): in T_c and V_c the stop-time rule reads one t_stop/T_c
+    import math
+    from dataclasses import replace
+    from types import SimpleNamespace
+    from bed2d import Config
+    study = _study("stop_time_units")
+    d_b, g0 = Config().projectile.diameter, Config().bed.gravity
+    t_c0, v_c0 = math.sqrt(d_b / g0), math.sqrt(d_b * g0)
+    tr = replace(tiny_runs[0.3].trajectory, diameter=d_b, gravity=g0, a_smooth=None)
+    fast = replace(tr, t=tr.t / 2, v=tr.v * 2, a=tr.a * 4, gravity=4 * g0, smoothing_time=tr.smoothing_time / 2,
+                   height=tr.height, a_smooth=None)
+    one, four = (study.stop_times(SimpleNamespace(trajectory=t), t_c0, v_c0) for t in (tr, fast))
+    assert one[0] == one[1]  # at g0 and the default's D_b the two rules are one
+    assert math.isclose(one[1], four[1], rel_tol=1e-9) and math.isclose(one[2], four[2], rel_tol=1e-9)
+    assert not math.isclose(one[0], four[0], rel_tol=1e-6)  # the SI rule reads the same drop otherwise
+
+
 def test_entry_transient_pairs_each_impact_point_and_errs_over_beds():
     from types import SimpleNamespace
     study = _study("entry_transient")

@@ -136,11 +136,11 @@ def rest_index(traj: Trajectory) -> int | None:
     return i if i < len(traj.t) else None
 
 
-def summarize(traj: Trajectory) -> DropSummary:
+def summarize(traj: Trajectory, fit_window: float = STOP_FIT_WINDOW) -> DropSummary:
     """Final depth, stop time, acceleration jump and peak deceleration.
 
     Stop time and jump follow the paper's Methods: a line v = accel_jump (t - t_stop)
-    fitted to the last STOP_FIT_WINDOW of descent before rest, using only speeds
+    fitted to the last ``fit_window`` [s] of descent before rest, using only speeds
     above twice the largest rebound speed seen after rest (at least twice
     rest_speed), and extrapolated to v = 0. Without such a descent (a creeping
     stop), t_stop is the time of rest and the jump the mean a before it.
@@ -163,14 +163,14 @@ def summarize(traj: Trajectory) -> DropSummary:
     stop_time, jump = t_rest, float("nan")
     descending = np.nonzero((traj.v[:i_rest] < -threshold) & (traj.t[:i_rest] >= 0))[0]
     if len(descending):
-        # The last STOP_FIT_WINDOW of clear descent, extrapolated linearly to v = 0.
+        # The last fit_window of clear descent, extrapolated linearly to v = 0.
         t_last = traj.t[descending[-1]]
-        window = descending[traj.t[descending] >= t_last - STOP_FIT_WINDOW]
+        window = descending[traj.t[descending] >= t_last - fit_window]
         if len(window) >= 3:
             slope, intercept = np.polyfit(traj.t[window], traj.v[window], 1)
             if slope > 0:
                 stop_time, jump = float(min(-intercept / slope, t_rest)), float(slope)
     if not math.isfinite(jump):
-        before = (traj.t >= max(0.0, t_rest - STOP_FIT_WINDOW)) & (traj.t < t_rest)
+        before = (traj.t >= max(0.0, t_rest - fit_window)) & (traj.t < t_rest)
         jump = float(np.mean(traj.a[before])) if before.any() else float("nan")
     return DropSummary(v0, measured_v0, final_depth, stop_time, jump, peak, traj.diameter, traj.gravity, **turn)
