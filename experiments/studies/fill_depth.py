@@ -23,6 +23,7 @@ import numpy as np
 from bed2d import Config
 from bed2d.analysis import standard_error
 from bed2d.execution.sweep import height_for_speed, run_drops
+from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.spec import ConfigError, quick_config
 
@@ -66,7 +67,8 @@ def main(argv=None) -> int:
     rows, depth = [], {}
     for name, cfgs in sets.items():
         try:
-            runs = [r for r in run_drops(cfgs, args.out / f"fill-{name}", workers=args.workers).runs if r.ok]
+            runs = [r for r in run_drops(cfgs, args.out / f"fill-{name}", workers=args.workers,
+                                         progress=Progress(quiet=args.quick)).runs if r.ok]
         except ConfigError as exc:  # a target a bed cannot reach
             print(f"error: {exc}", file=sys.stderr)
             return 2
