@@ -241,6 +241,31 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
     _same(_values(ref.runs), _values([Run.load(out / RUNS_DIR / k) for k in keys]))
 
 
+@pytest.mark.slow
+def test_pool_workers_exit_when_the_sweep_is_killed(tmp_path, cache_dir):
+    """SIGKILL to the sweep's process alone (as `kill -9 PID` sends it): its workers must not run on."""
+    path = sweep_toml(tmp_path / "s.toml", "seeds = [1, 2]\nspeeds = 4\nmax_speed = 5.0\n")
+    out = tmp_path / "orphans"
+    cmd = [sys.executable, "-m", "bed2d", "sweep", "--config", str(path), "--out", str(out), "--quiet",
+           "--no-groups", "--workers", "2", "--cache-dir", str(cache_dir)]
+    proc = subprocess.Popen(cmd, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not list((out / RUNS_DIR).glob(f"*/{RUN_FILE}")):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(proc.pid, 0)  # anyone left in the sweep's process group?
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        os.killpg(proc.pid, signal.SIGKILL)
+        pytest.fail("the sweep's workers outlived it by 20 s")
+
+
 def test_a_sweep_over_the_iteration_count_shares_one_bed(tmp_path, cache_dir):
     # the drop phase's iterations are not part of the bed: every drop runs on the one bed
     from bed2d.execution.sweep import SweepSpec

@@ -13,12 +13,16 @@ dies is re-run on another worker by the scheduler (up to dask's
 from __future__ import annotations
 
 import os
+import threading
+import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator
 
+PARENT_POLL_S = 1.0
+"""How often [s] a pool worker checks that the process that started it is still there."""
 CONNECT_TIMEOUT = "10s"
 """How long to wait for a Dask scheduler before giving up with a one-line error."""
 
@@ -68,8 +72,19 @@ def open_backend(workers: int | None = None, scheduler: str | None = None) -> It
         yield Backend(InlineExecutor(), lambda obj: obj, "in process")
         return
     # spawn, not fork: pymunk's C state must not be inherited half-initialised
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
+                             initargs=(os.getpid(),)) as pool:
         yield Backend(pool, lambda obj: obj, f"{workers} processes")
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Make this pool worker exit once its parent is gone (killed by a signal it could not handle): an
+    orphaned worker would finish its drop for nobody and then wait for tasks that never come."""
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 @contextmanager
