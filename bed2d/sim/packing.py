@@ -29,9 +29,11 @@ POUR_FRICTION_RANGE = (0.0, 2.0)
 """The pour frictions searched: the densest and the loosest pour."""
 MAX_DRAG = 90.0
 """The slow deposition's largest drag [1/s] (grains sink at 11 cm/s; at most what bed.pour_drag allows)."""
-MAX_TRIES = 8
-"""Beds settled at most in the search between the two ends (the fraction is not smooth in the pour
-friction: each try is another pour, so it carries the realization's noise)."""
+MAX_TRIES = 16
+"""Beds settled at most in the search between the two ends. The fraction is not smooth in the pour
+friction: each try is another pour and carries the realization's noise, about as large as a 0.002
+tolerance, so once the bracket is that narrow each try is a draw that hits it about half the time
+(8 tries missed 0.803 on one default bed of four, by 0.0026)."""
 
 
 def resolve_packing(cfg: Config, cache_dir: Path | None = None, progress: Progress | None = None) -> Config:
