@@ -98,7 +98,7 @@ def test_stop_time_in_t_c_and_v_c_does_not_see_gravity(tiny_runs):
     from bed2d import Config
     study = _study("stop_time_units")
     d_b, g0 = Config().projectile.diameter, Config().bed.gravity
-    t_c0, v_c0 = math.sqrt(d_b / g0), math.sqrt(d_b * g0)
+    t_c0, v_c0 = study.default_scales()
     tr = replace(tiny_runs[0.3].trajectory, diameter=d_b, gravity=g0, a_smooth=None)
     fast = replace(tr, t=tr.t / 2, v=tr.v * 2, a=tr.a * 4, gravity=4 * g0, smoothing_time=tr.smoothing_time / 2,
                    height=tr.height, a_smooth=None)

@@ -204,14 +204,19 @@ def test_numerical_failure_exits_1_and_keeps_going(tmp_path, cache_dir, capsys):
     assert len(read_table(tmp_path / "o" / "runs.csv")) == 2
 
 
+def _two_worker_sweep(tmp_path, name, cache_dir):
+    """A sweep of 8 tiny drops on 2 workers: its TOML, its --out and the command that runs it."""
+    path = sweep_toml(tmp_path / "s.toml", "seeds = [1, 2]\nspeeds = 4\nmax_speed = 5.0\n")
+    out = tmp_path / name
+    cmd = [sys.executable, "-m", "bed2d", "sweep", "--config", str(path), "--out", str(out), "--quiet",
+           "--no-groups", "--workers", "2", "--cache-dir", str(cache_dir)]
+    return path, out, cmd
+
+
 @pytest.mark.slow
 def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
     """A sweep killed with SIGKILL loses no finished run; run again, it finishes with each run exactly once."""
-    spec_lines = "seeds = [1, 2]\nspeeds = 4\nmax_speed = 5.0\n"
-    path = sweep_toml(tmp_path / "s.toml", spec_lines)
-    out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "bed2d", "sweep", "--config", str(path), "--out", str(out), "--quiet",
-           "--no-groups", "--workers", "2", "--cache-dir", str(cache_dir)]
+    path, out, cmd = _two_worker_sweep(tmp_path, "killed", cache_dir)
     proc = subprocess.Popen(cmd, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list((out / RUNS_DIR).glob(f"*/{RUN_FILE}"))) < 3:
@@ -244,10 +249,7 @@ def test_sigkill_mid_sweep_then_resume(tmp_path, cache_dir):
 @pytest.mark.slow
 def test_pool_workers_exit_when_the_sweep_is_killed(tmp_path, cache_dir):
     """SIGKILL to the sweep's process alone (as `kill -9 PID` sends it): its workers must not run on."""
-    path = sweep_toml(tmp_path / "s.toml", "seeds = [1, 2]\nspeeds = 4\nmax_speed = 5.0\n")
-    out = tmp_path / "orphans"
-    cmd = [sys.executable, "-m", "bed2d", "sweep", "--config", str(path), "--out", str(out), "--quiet",
-           "--no-groups", "--workers", "2", "--cache-dir", str(cache_dir)]
+    _, out, cmd = _two_worker_sweep(tmp_path, "orphans", cache_dir)
     proc = subprocess.Popen(cmd, start_new_session=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / RUNS_DIR).glob(f"*/{RUN_FILE}")):

@@ -108,10 +108,13 @@ def expected_depth(cfg: Config, max_speed: float) -> float:
     """A guess of the deepest final depth [D_b]: the base's, scaled by the study's measured exponents of
     the density ratio, the friction and D_b/d, and linearly in the impact speed. A wrong guess costs a
     rerun (:func:`deepened`)."""
-    base = control_values(Config())
-    here = control_values(cfg)
-    scale = math.prod((max(here[name], 0.05) / base[name]) ** b for name, b in DEPTH_EXPONENTS.items())
-    return DEPTH_AT_7_VC * max_speed / 7 * scale
+    return DEPTH_AT_7_VC * max_speed / 7 * power_law_factor(cfg, Config(), DEPTH_EXPONENTS)
+
+
+def power_law_factor(cfg: Config, base: Config, exponents: dict[str, float]) -> float:
+    """prod over the controls of (value in cfg / value in base)^exponent (values floored at 0.05)."""
+    here, there = control_values(cfg), control_values(base)
+    return math.prod((max(here[name], 0.05) / there[name]) ** b for name, b in exponents.items())
 
 
 def setting_config(base: Config, control: Control, value: float, max_speed: float, box_rules: bool = True) -> Config:
@@ -153,9 +156,7 @@ def relative_cost(cfg: Config, base: Config) -> float:
     the steps from the time scale sqrt(D_b/g) and the stop time in it (STOP_TIME_EXPONENTS)."""
     grains = (cfg.bed.width * cfg.bed.fill_depth) / (base.bed.width * base.bed.fill_depth) * \
         (base.bed.grain_diameter / cfg.bed.grain_diameter) ** 2
-    here, there = control_values(cfg), control_values(base)
-    stop = math.prod((max(here[name], 0.05) / there[name]) ** b for name, b in STOP_TIME_EXPONENTS.items())
-    steps = stop * math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
+    steps = power_law_factor(cfg, base, STOP_TIME_EXPONENTS) * math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
                              * base.bed.gravity / cfg.bed.gravity)
     return grains ** 1.31 * cfg.drop_iterations / base.drop_iterations * steps
 

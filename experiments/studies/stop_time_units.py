@@ -26,6 +26,13 @@ from bed2d.record import load_runs
 from bed2d.record.trajectory import STOP_FIT_WINDOW, rest_index, summarize
 
 
+def default_scales() -> tuple[float, float]:
+    """T_c [s] and V_c [m/s] of the default configuration, where the rule's SI constants are as they are."""
+    default = Config()
+    d_b, g = default.projectile.diameter, default.bed.gravity
+    return math.sqrt(d_b / g), math.sqrt(d_b * g)
+
+
 def stop_times(run, t_c0: float, v_c0: float) -> tuple[float, float, float]:
     """t_stop/T_c as recorded, with the rule's window and speed in T_c and V_c, and the rest time/T_c."""
     tr = run.trajectory
@@ -41,9 +48,7 @@ def main() -> None:
     ap.add_argument("dirs", type=Path, nargs="+", metavar="DIR", help="folders of recorded runs")
     ap.add_argument("--min-speed", type=float, default=3.5, help="the slowest impact kept [sqrt(g D_b)]")
     args = ap.parse_args()
-    default = Config()
-    t_c0 = math.sqrt(default.projectile.diameter / default.bed.gravity)
-    v_c0 = math.sqrt(default.projectile.diameter * default.bed.gravity)
+    t_c0, v_c0 = default_scales()
     for folder in args.dirs:
         try:
             runs = [r for r in load_runs(folder) if r.ok]
