@@ -29,7 +29,7 @@ def scan(field: str, values, quick_values, doc: str, argv=None) -> list[tuple]:
     spec = SweepSpec(seeds=seeds, speeds=5 if args.quick else args.speeds, axes={field: tuple(values)})
     # the quick bed's projectile is 3 grains across and stops within 1.5 D_b: fit shallower depths
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
-    sweep = run_sweep(base, spec, args.out, progress=Progress(quiet=args.quick))
+    sweep = run_sweep(base, spec, args.out, workers=1 if args.quick else None, progress=Progress(quiet=args.quick))
     rows = []
     for value in values:
         runs = [r for r in sweep.runs if group_key(r.config, spec) == (value,) and r.ok]

@@ -26,9 +26,10 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4])
     ap.add_argument("--heights", type=int, default=14)
     ap.add_argument("--max-speed", type=float, default=7.0, help="in units of sqrt(g D_b)")
-    ap.add_argument("--workers", type=int)
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--quick", action="store_true", help="a small bed, 2 seeds x 5 heights, no GIF: seconds")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     if args.quick:
         cfg, spec = quick_config(), SweepSpec(seeds=(1, 2), speeds=5, max_speed=args.max_speed)
         options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75))

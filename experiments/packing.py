@@ -31,11 +31,12 @@ def main(argv=None) -> int:
     ap.add_argument("--packings", type=float, nargs="+", help="target area fractions under the impact point")
     ap.add_argument("--seeds", type=int, nargs="+", help="bed realizations (default: 1-6; --range 1-4)")
     ap.add_argument("--speeds", type=int, default=8, help="impact speeds, 0 to 7 sqrt(g D_b)")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/packing"))
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 2 packings, 2 seeds, 3 speeds (seconds)")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # a small, noisy window
     if args.range:
         return reach(base, args.seeds or ([1, 2] if args.quick else [1, 2, 3, 4]), args.workers, args.out,

@@ -10,10 +10,9 @@ scaling study's box (16 D_b wide, 2 D_b of grains below the deepest stop, deepen
 nearer), iterations by the rule (solver.iterations = "auto"). At D_b/d = --arms-at, the drops at every
 other speed (1.4, 4.2, 7) run again on the very same beds with twice the iterations and with dt
 halved. A setting whose drops another study holds (--reuse experiments/output/scaling: its size-5,
-size-12, gravity-1) runs in that folder and computes nothing again. Writes in --out: resolution.csv
-(each setting's numbers, errors over realizations), limits.csv (per quantity: power laws in both
-families, y = y_inf + A (d/D_b)^p with y_inf's 95 % interval, the default's distance from it),
-arms.csv, resolution.md and resolution.png. --plan prints each setting's box, grains, iterations, cost.
+size-12, gravity-1) runs in that folder and computes nothing again. Writes in --out: resolution.csv (each
+setting's numbers, errors over realizations), limits.csv (per quantity: power laws in both families,
+y = y_inf + A (d/D_b)^p with y_inf's 95 % interval, the default's distance), arms.csv, resolution.md and .png.
 """
 
 import argparse
@@ -43,12 +42,13 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", nargs="+", default=[], metavar="SETTING", help="settings to leave out (see --plan)")
     ap.add_argument("--reuse", type=Path, nargs="+", default=[], metavar="DIR", help="another study's --out")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
-    ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--scheduler", help="a Dask scheduler address (instead of --workers)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/resolution"))
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds, 3 speeds (seconds; not results)")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     grains, sizes = (args.ratios or (GRAINS.quick_values if args.quick else GRAINS.values),
                      args.sizes or (SIZE.quick_values if args.quick else SIZE.values))
     arms_at = args.arms_at if args.arms_at is not None else (16.0 if 16.0 in grains else max(grains))

@@ -8,8 +8,7 @@ One control at a time around the default (experiments/scaling_laws/study.py list
 sqrt(g D_b), in a box at least 16 D_b wide and deep enough for its deepest impact. Writes in --out:
 one sweep folder per setting, scaling.csv (every setting's fitted terms, final depth, stop time, C and
 kappa, with standard errors over realizations), exponents.csv and scaling.md (power laws with 95 %
-intervals beside the 3D exponents), scaling.png and collapse.png. --plan prints each setting's box,
-grains, iterations and estimated cost, and runs nothing.
+intervals beside the 3D exponents), scaling.png, collapse.png. --plan prints each setting's cost only.
 """
 
 import argparse
@@ -35,13 +34,14 @@ def main(argv=None) -> int:
                     "--plan prints (e.g. friction-0.1)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--speeds", type=int, default=6, help="impact speeds from 0 to 7 sqrt(g D_b)")
-    ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--scheduler", help="a Dask scheduler address")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/scaling"))
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true",
                     help="the small bed as it is (no box rules), 3 seeds, 4 speeds: about 20 s a control")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     try:
         controls = check_controls(args.controls or (["density"] if args.quick else list(CONTROLS)))
         spec = SweepSpec(seeds=(1, 2, 3) if args.quick else tuple(args.seeds), speeds=4 if args.quick else args.speeds)

@@ -36,12 +36,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--speeds", type=int, default=6, help="impact speeds, 0 to 7 sqrt(g W)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
-    ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--scheduler", help="a Dask scheduler address (instead of --workers)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/shapes"))
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 4 shapes, 2 seeds, 3 speeds (not results)")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     names = args.settings or (list(QUICK) if args.quick else list(SETTINGS))
     try:
         if unknown := [n for n in names if n not in SETTINGS]:

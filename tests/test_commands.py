@@ -159,7 +159,8 @@ def test_reproduce_with_no_cache_leaves_the_cache_untouched(tiny_toml, tmp_path,
 @pytest.mark.slow
 def test_reproduce_without_the_gif_reuses_its_drops(tiny_toml, tmp_path, cache_dir, capsys):
     args = ["reproduce", "--config", str(tiny_toml), "--out", str(tmp_path), "--seeds", "1", "2", "--heights", "4",
-            "--max-speed", "6", "--bootstrap", "20", "--quiet", "--no-gif", "--cache-dir", str(cache_dir)]
+            "--max-speed", "6", "--bootstrap", "20", "--quiet", "--no-gif", "--cache-dir", str(cache_dir),
+            "--workers", "1"]
     assert main(args) == 0
     assert "impact.gif" not in capsys.readouterr().out and not (tmp_path / "impact.gif").exists()
     assert main(args) == 0

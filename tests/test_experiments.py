@@ -45,7 +45,7 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
                            "--out", str(tmp_path / "out"), "--seeds", "1", "2", "3", "--heights", "2",
-                           "--arms", "freeze_beyond_5", "rest_time_0.01", "--depths", "0.25", "0.5"],
+                           "--arms", "freeze_beyond_5", "rest_time_0.01", "--depths", "0.25", "0.5", "--workers", "1"],
                           capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = {r["arm"]: r for r in csv.DictReader((tmp_path / "out" / "drop_solver_depths_0.25_0.5.csv").open())}
@@ -137,7 +137,8 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
                            "--out", str(out), "--seeds", "1", "2", "3", "--heights", "4", "--arms", "box2d",
-                           "--depths", "0.25", "0.5"], capture_output=True, text=True, env=env, timeout=300)
+                           "--depths", "0.25", "0.5", "--workers", "1"],
+                          capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     drops = list(csv.DictReader((out / "drop_solver_drops.csv").open()))
     # a DEM table whose bed2d rows are the reference's drops and whose LAMMPS goes 10 % deeper

@@ -108,8 +108,8 @@ def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
     from conftest import tiny_config
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_config().to_toml())
-    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "--heights", "6", "--quiet",
-                 "--bootstrap", "50", "--cache-dir", str(cache_dir)])
+    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "--heights", "6",
+                 "--quiet", "--workers", "1", "--bootstrap", "50", "--cache-dir", str(cache_dir)])
     out = capsys.readouterr().out
     table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
     assert list(table) == LABELS
@@ -225,7 +225,7 @@ def test_check_on_drops_that_cannot_carry_the_analysis_fails_with_its_reason(tmp
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_config().to_toml())
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "--heights", "3",
-                 "--quiet", "--cache-dir", str(cache_dir)])
+                 "--quiet", "--workers", "1", "--cache-dir", str(cache_dir)])
     out = capsys.readouterr().out
     assert code == 1 and re.search(r"^analysis .*FAIL .*fewer than 2 fixed depths are reached", out, re.M), out
     table = json.loads((tmp_path / "o" / "check.json").read_text())
@@ -253,7 +253,8 @@ def test_check_with_scaling_drops_a_lighter_projectile_beside_the_check(tmp_path
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_config().to_toml())
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
-                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling"])
+                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling",
+                 "--workers", "1"])
     table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
     assert list(table) == LABELS + ["(g)"]
     assert code == (0 if all(t["passed"] for t in table.values()) else 1)  # exit 1 exactly when a row fails

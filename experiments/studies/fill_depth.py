@@ -42,11 +42,12 @@ def main(argv=None) -> int:
     ap.add_argument("--factor", type=float, default=2.0, help="the deep fill over the default's")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(1, 9)))
     ap.add_argument("--speed", type=float, default=7.0, help="impact speed [sqrt(g D_b)]")
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/fill_depth"))
     ap.add_argument("--plan", action="store_true", help="print the two settings and run nothing")
     ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds, within 0.01 (seconds)")
     args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
     base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # the small bed's window is noisy
     seeds = [1, 2] if args.quick else args.seeds
     args.packing = args.packing or (0.80 if args.quick else 0.803)
