@@ -25,7 +25,7 @@ import sys
 from pathlib import Path
 
 from dem.soft_sphere import (BOX2D, DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftModel, engine_folder, lammps_binary,
-                             run_crosscheck)
+                             run_crosscheck, seed_configs)
 from dem.tables import write_tables
 
 from bed2d.spec import ConfigError, load_config, quick_config, with_overrides
@@ -69,14 +69,14 @@ def main(argv=None) -> int:
     ap.add_argument("--engines", nargs="+", choices=("bed2d", ENGINE, BOX2D), default=["bed2d", ENGINE],
                     help="bed2d (pymunk), lammps, and box2d (bed2d on Box2D, into pymunk's beds)")
     args = ap.parse_args(argv)
-    if args.quick:
-        args.seeds, args.speeds = args.seeds[:1], args.speeds[:1]
+    args.seeds, args.speeds = (args.seeds[:1], args.speeds[:1]) if args.quick else (args.seeds, args.speeds)
     try:
         check_args(args)
         base = (with_overrides(quick_config(), args.set) if args.quick and not args.config
                 else load_config(args.config, args.set))
         if ENGINE in args.engines:
             lammps_binary(base.projectile)
+        beds = seed_configs(base, args.seeds, args.preparation)  # a packing target: one search a bed
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -87,7 +87,7 @@ def main(argv=None) -> int:
           flush=True)
     dem = engine_folder(args.preparation, args.ranks, stiffness=args.stiffness, kt=args.kt,
                         restitution=args.restitution)
-    failures = run_crosscheck(base, model, args.seeds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks,
+    failures = run_crosscheck(base, model, beds, args.speeds, args.engines, args.out, dem, args.jobs, args.ranks,
                               args.preparation)
     write_tables(args.out, base)
     for line in failures:

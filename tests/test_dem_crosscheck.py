@@ -18,7 +18,7 @@ from dem import soft_sphere  # noqa: E402
 from dem.soft_sphere import SoftModel, came_to_rest, dem_record, touching_radii  # noqa: E402
 
 from bed2d.sim.bed import Bed, with_stats  # noqa: E402
-from bed2d.spec import G, Config, quick_config  # noqa: E402
+from bed2d.spec import G, Config, ConfigError, quick_config  # noqa: E402
 
 
 def test_the_stiffness_gives_the_stated_overlap_and_the_step_resolves_the_contact():
@@ -101,7 +101,23 @@ def test_the_dem_status_is_bed2d_rest_test_at_the_dem_checks(tmp_path):
         assert came_to_rest(traj, speed, cfg, model) is at_rest
 
 
-def test_bad_arguments_are_one_line_errors():
+def test_a_packing_target_is_reached_on_bed2ds_beds_that_the_dem_then_settles(cache_dir, monkeypatch):
+    monkeypatch.setenv("BED2D_CACHE_DIR", str(cache_dir))
+    from bed2d.sim.cache import get_bed
+    from bed2d.sim.bed import packing_under
+    base = quick_config(bed={"packing_fraction": 0.80, "packing_tolerance": 0.01})
+    beds = soft_sphere.seed_configs(base, [1, 2])
+    for seed, cfg in beds.items():
+        assert cfg.bed.seed == seed and cfg.bed.pour_friction != "same"   # the search chose this bed's pour
+        bed, _ = get_bed(cfg.bed, cfg.solver)
+        assert packing_under(bed, cfg.bed.width / 2, cfg.projectile.diameter)["packing_fraction"] == \
+            pytest.approx(0.80, abs=0.01)
+    assert soft_sphere.seed_configs(quick_config(), [3])[3] == quick_config(bed={"seed": 3})  # no target
+    with pytest.raises(ConfigError, match=r"bed.packing_fraction = 0.8: .*--preparation bed2d, not pour"):
+        soft_sphere.seed_configs(base, [1], "pour")
+
+
+def test_bad_arguments_are_one_line_errors(cache_dir):
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--overlap", "0"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
@@ -109,6 +125,12 @@ def test_bad_arguments_are_one_line_errors():
     proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--set",
                            "projectile.shape=plate"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "the DEM drops a freely turning disk" in proc.stderr
+    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--set",
+                           "bed.packing_fraction=0.95"], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)})
+    *searched, error = proc.stderr.strip().splitlines()   # the search's progress, then one line
+    assert proc.returncode == 2 and error.startswith("error: bed.packing_fraction = 0.95: bed seed 1 reaches")
+    assert searched and all(line.startswith("settling ") for line in searched), proc.stderr
 
 
 def _crosscheck(out, env, *args):

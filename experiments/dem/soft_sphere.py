@@ -41,9 +41,11 @@ from scipy.spatial import cKDTree
 
 import bed2d
 from bed2d.execution.sweep import height_for_speed, physics_versions
+from bed2d.progress import Progress
 from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, poured_grains, with_stats
 from bed2d.sim.drop import RestTest, impact_setup
+from bed2d.sim.packing import resolve_packing
 from bed2d.sim.source import source_digest
 from bed2d.sim.projectile import projectile_mass
 from bed2d.spec import Config, ConfigError
@@ -477,9 +479,19 @@ def bed_task(cfg: Config, model: SoftModel, folder: Path, ranks: int, preparatio
             f"(fastest grain {bed.stats['max_grain_speed']:.2g} m/s)")
 
 
-def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: Path, dem: str,
+def seed_configs(base: Config, seeds, preparation: str = "bed2d") -> dict[int, Config]:
+    """Each bed realization's configuration, a bed.packing_fraction target resolved to the pour fields
+    that reach it (bed2d's search, bed2d.sim.packing): the DEM settles bed2d's bed of those fields."""
+    if base.bed.packing_fraction != "none" and preparation != "bed2d":
+        raise ConfigError(f"bed.packing_fraction = {base.bed.packing_fraction!r}: bed2d's pour reaches it, so "
+                          f"the DEM must settle bed2d's beds (--preparation bed2d, not {preparation})")
+    return {seed: resolve_packing(base.replace(bed={"seed": seed}), progress=Progress()) for seed in seeds}
+
+
+def run_crosscheck(base: Config, model: SoftModel, beds: dict[int, Config], speeds, engines, out: Path, dem: str,
                    jobs: int, ranks: int, preparation: str = "bed2d") -> list[str]:
-    """Every drop of seeds x speeds in each engine that ``out`` does not hold yet; returns the failures.
+    """Every drop of the beds (:func:`seed_configs`) x speeds in each engine that ``out`` does not hold yet;
+    returns the failures.
 
     Runs go to folders named by their setup (:func:`bed2d_folder`, :func:`dem_folder`): another
     configuration or soft model into the same ``out`` is computed in folders of its own. The DEM beds
@@ -488,9 +500,9 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
     folders = {"bed2d": bed2d_folder(base), ENGINE: dem_folder(base, model, dem, preparation, ranks),
                BOX2D: f"{BOX2D}-{setup_key(box2d_config(base))}"}
     todo = []
-    for seed in seeds:
+    for seed, seeded in beds.items():
         for speed in speeds:
-            cfg = base.replace(bed={"seed": seed}, drop={"height": height_for(speed, base)})
+            cfg = seeded.replace(drop={"height": height_for(speed, base)})
             for engine in engines:
                 folder = out / folders[engine] / f"seed-{seed}" / speed_label(speed)
                 if not (folder / "run.json").exists():
@@ -499,7 +511,7 @@ def run_crosscheck(base: Config, model: SoftModel, seeds, speeds, engines, out: 
     failures = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for seed in sorted({job[1].bed.seed for job in todo}):
-            bed2d.get_bed(base.replace(bed={"seed": seed}).bed, base.solver)  # settled once, then cached
+            bed2d.get_bed(beds[seed].bed, base.solver)  # settled once, then cached
         beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
         waits = [pool.submit(bed_task, job[1], model, job[3], ranks, preparation)
                  for job in beds.values()]
