@@ -8,7 +8,7 @@ One control at a time around the default (experiments/scaling_laws/study.py list
 sqrt(g D_b), in a box at least 16 D_b wide and deep enough for its deepest impact. Writes in --out:
 one sweep folder per setting, scaling.csv (every setting's fitted terms, final depth, stop time, C and
 kappa, with standard errors over realizations), exponents.csv and scaling.md (power laws with 95 %
-intervals beside the 3D exponents), scaling.png, collapse.png. --plan prints each setting's cost only.
+intervals beside the 3D exponents), scaling.png, collapse.png. --plan prints each setting's box and cost, runs nothing.
 """
 
 import argparse

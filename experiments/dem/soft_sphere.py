@@ -512,9 +512,9 @@ def run_crosscheck(base: Config, model: SoftModel, beds: dict[int, Config], spee
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         for seed in sorted({job[1].bed.seed for job in todo}):
             bed2d.get_bed(beds[seed].bed, base.solver)  # settled once, then cached
-        beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
+        dem_beds = {job[1].bed.seed: job for job in todo if job[0] == ENGINE}
         waits = [pool.submit(bed_task, job[1], model, job[3], ranks, preparation)
-                 for job in beds.values()]
+                 for job in dem_beds.values()]
         for f in waits:
             print(f.result(), flush=True)
         print(f"{len(todo)} drops to run", flush=True)
