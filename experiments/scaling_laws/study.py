@@ -39,12 +39,14 @@ DEPTH_AT_7_VC = 2.56
 """d/D_b of the base at 7 sqrt(g D_b) in its 16 D_b x 4.8 D_b box (docs/scaling.md), from which each
 setting's depth is guessed."""
 DEPTH_EXPONENTS = {"density": 0.72, "friction": -0.09, "size": 0.32}
-"""The guess's d/D_b ~ (rho_b/rho_g)^0.72 mu^-0.09 (D_b/d)^0.32: this study's own fits (docs/scaling.md)."""
+"""The guess's d/D_b ~ (rho_b/rho_g)^0.72 mu^-0.09 (D_b/d)^0.32: this study's fits in an earlier run
+(today's: 0.72, -0.13, 0.30, docs/scaling.md). They set the boxes, so they stay: new ones would
+change every box and so the stored drops' keys."""
 DEEPEST_BELOW_MEAN = 0.25
 """How far [D_b] the deepest of a setting's beds goes below their mean at the top speed (the base: 0.22,
 docs/scaling.md): the fill makes room for it."""
-STOP_TIME_EXPONENTS = {"density": 0.32, "friction": -0.07, "size": 0.13}
-"""t_stop/T_c ~ (rho_b/rho_g)^0.32 mu^-0.07 (D_b/d)^0.13 (docs/scaling.md): a drop's steps follow its stop
+STOP_TIME_EXPONENTS = {"density": 0.43, "friction": -0.09, "size": 0.16}
+"""t_stop/T_c ~ (rho_b/rho_g)^0.43 mu^-0.09 (D_b/d)^0.16 (docs/scaling.md): a drop's steps follow its stop
 time, which the cost guess must count (without it rho_b/rho_g = 12 was planned at a third of its cost)."""
 MAX_DEEPENINGS = 2
 """How many times a setting whose drops came too near the floor is run again in a deeper box."""
