@@ -36,8 +36,8 @@ from bed2d.spec import G, Config, ConfigError, grain_layers
 MIN_WIDTH_IN_DB = 16
 FLOOR_CLEARANCE_IN_DB = 2.0
 DEPTH_AT_7_VC = 2.56
-"""d/D_b of the base at 7 sqrt(g D_b) in its 16 D_b x 4.8 D_b box (docs/scaling.md), from which each
-setting's depth is guessed."""
+"""d/D_b of the base at 7 sqrt(g D_b) in an earlier run's 16 D_b x 4.8 D_b box (today's 4.9 D_b pile:
+2.55, docs/scaling.md), from which each setting's depth is guessed; kept, as DEPTH_EXPONENTS are."""
 DEPTH_EXPONENTS = {"density": 0.72, "friction": -0.09, "size": 0.32}
 """The guess's d/D_b ~ (rho_b/rho_g)^0.72 mu^-0.09 (D_b/d)^0.32: this study's fits in an earlier run
 (today's: 0.72, -0.13, 0.30, docs/scaling.md). They set the boxes, so they stay: new ones would
