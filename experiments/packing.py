@@ -1,7 +1,7 @@
 """Bed preparation as a control: what the protocols reach, and the impact against the packing fraction.
 
-    python experiments/packing.py [--range] [--packings 0.79 0.81 0.83 0.84] [--seeds 1 2 3 4 5 6]
-        [--speeds 8] [--workers N] [--out experiments/output/packing] [--plan] [--quick]
+    python experiments/packing.py [--range] [--packings 0.79 0.81 0.83 0.84 | --protocols NAME ...]
+        [--seeds 1 2 3 4 5 6] [--speeds 8] [--workers N] [--out experiments/output/packing] [--plan] [--quick]
 
 --range settles each seed's bed under every protocol of RANGE (or --protocols) and writes range.csv:
 per bed, the area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), the bulk's,
@@ -9,14 +9,16 @@ coordination and rattlers.
 The study: at each target (bed.packing_fraction, reached on each bed within 0.002 by its pour)
 a resumable sweep of --seeds x --speeds, 0-7 sqrt(g D_b), in the scaling study's box; packing.csv: the
 packing reached, final depth and stop time at the top speed, d1, k/m, C, kappa and the closed law's
-terms, with standard errors over bed realizations.
+terms, with standard errors over bed realizations. With --protocols (without --range) the settings are
+preparations instead (`default`, or a name of RANGE; none named: PREPARATIONS, loosest to densest),
+each bed one pour, the packing it reaches measured, not searched for.
 """
 
 import argparse
 import sys
 from pathlib import Path
 
-from packing_study import PACKING, RANGE, reach, study
+from packing_study import PACKING, PREPARATIONS, PROTOCOL, RANGE, reach, study
 from scaling_laws.study import write_csv
 
 from bed2d import Config
@@ -27,7 +29,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--range", action="store_true", help="what the protocols reach, per bed; no drops")
-    ap.add_argument("--protocols", nargs="+", choices=list(RANGE), help="--range: these only (default: all)")
+    ap.add_argument("--protocols", nargs="*", choices=["default", *RANGE],
+                    help="--range: these only (default: all); else the study at these preparations "
+                         f"(none named: {' '.join(PREPARATIONS)})")
     ap.add_argument("--packings", type=float, nargs="+", help="target area fractions under the impact point")
     ap.add_argument("--seeds", type=int, nargs="+", help="bed realizations (default: 1-6; --range 1-4)")
     ap.add_argument("--speeds", type=int, default=8, help="impact speeds, 0 to 7 sqrt(g D_b)")
@@ -41,13 +45,15 @@ def main(argv=None) -> int:
     if args.range:
         return reach(base, args.seeds or ([1, 2] if args.quick else [1, 2, 3, 4]), args.workers, args.out,
                      args.protocols)
-    packings = args.packings or (PACKING.quick_values if args.quick else PACKING.values)
+    by_protocol = args.protocols is not None and not args.packings
+    control = PROTOCOL if by_protocol else PACKING
+    settings = (args.protocols or (PROTOCOL.quick_values if args.quick else PREPARATIONS)) if by_protocol else args.packings or (PACKING.quick_values if args.quick else PACKING.values)
     spec = SweepSpec(seeds=tuple(args.seeds or ((1, 2) if args.quick else range(1, 7))),
                      speeds=3 if args.quick else args.speeds)
     try:
-        if any(not 0 < p < 1 for p in packings):
-            raise ConfigError(f"--packings {' '.join(map(str, packings))}: each must be in (0, 1)")
-        rows = study(base, packings, spec, args)
+        if not by_protocol and any(not 0 < p < 1 for p in settings):
+            raise ConfigError(f"--packings {' '.join(map(str, settings))}: each must be in (0, 1)")
+        rows = study(base, settings, spec, args, control)
     except ConfigError as exc:  # a bad argument, or a target a bed cannot reach
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -15,6 +15,11 @@ RANGE = {**{f"pour_friction-{mu:g}": {"pour_friction": mu} for mu in (0.0, 0.1, 
          "pour_friction-2-drag-90": {"pour_friction": 2.0, "pour_drag": 90.0}}
 PACKING = Control("packing", "phi", (0.79, 0.81, 0.83, 0.84), (0.77, 0.80),
                   lambda cfg, x: cfg.replace(bed={"packing_fraction": x}), {})
+PREPARATIONS = ("pour_friction-2-drag-90", "default", "pour_friction-0.2", "pour_friction-0")
+"""The study's settings by protocol: loosest to densest (0.779, 0.803, 0.822, 0.843 on the default's box,
+docs/packing.md), each bed one pour, no search. "default" is the default's own pour."""
+PROTOCOL = Control("preparation", "protocol", PREPARATIONS, ("pour_friction-2", "pour_friction-0"),
+                   lambda cfg, name: cfg if name == "default" else cfg.replace(bed=RANGE[name]), {})
 
 
 def measure(name: str, cfg: Config) -> dict:
@@ -42,18 +47,25 @@ def reach(base: Config, seeds, workers: int, out: Path, protocols=None) -> int:
     return 0
 
 
-def study(base: Config, packings, spec: SweepSpec, args) -> list[dict]:
+def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACKING) -> list[dict]:
+    """A sweep at each setting of ``control``: a target packing (PACKING) or a protocol's name (PROTOCOL)."""
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     rows = []
-    for phi in packings:
-        cfg = setting_config(base, PACKING, phi, spec.max_speed, box_rules=not args.quick)
-        print(f"packing-{phi:g}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {len(spec.configs(cfg))}"
-              f" drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops and the searches")
+    for phi in settings:
+        cfg = setting_config(base, control, phi, spec.max_speed, box_rules=not args.quick)
+        name = f"packing-{phi:g}" if control is PACKING else phi
+        print(f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {len(spec.configs(cfg))}"
+              f" drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops"
+              + (" and the searches" if control is PACKING else ""))
         if args.plan:
             continue
-        row, runs = run_setting(cfg, spec, args.out / f"packing-{phi:g}", options, box_rules=not args.quick,
+        row, runs = run_setting(cfg, spec, args.out / name, options, box_rules=not args.quick,
                                 workers=args.workers)
         phi_reached, phi_se, _ = mean_over_realizations([r.bed_stats["packing_fraction"] for r in runs],
                                                         [r.config.bed.seed for r in runs])
-        rows.append({"target": phi, "packing_fraction": phi_reached, "packing_fraction_se": phi_se, **row})
+        setting = {"target": phi} if control is PACKING else {"preparation": phi}
+        coordination, coordination_se, _ = mean_over_realizations([r.bed_stats["coordination"] for r in runs],
+                                                                  [r.config.bed.seed for r in runs])
+        rows.append({**setting, "packing_fraction": phi_reached, "packing_fraction_se": phi_se,
+                     "coordination": coordination, "coordination_se": coordination_se, **row})
     return rows
