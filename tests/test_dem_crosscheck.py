@@ -47,6 +47,19 @@ def test_each_pair_gets_its_configured_friction():
     assert len(walls) == 2 and all(ln.split()[12] == "0.7" for ln in walls)
 
 
+def test_the_dem_settles_at_the_pour_friction_and_drops_at_the_beds():
+    cfg = Config().replace(bed={"pour_friction": 0.0})
+    model = SoftModel.for_config(cfg, 0.01, 2.0, 1.0, 0.1)
+
+    def frictions(text):
+        return {ln.split()[10] for ln in text.splitlines() if ln.startswith("pair_coeff 1 1")} | \
+               {ln.split()[12] for ln in text.splitlines() if "wall/gran" in ln}
+
+    assert frictions(soft_sphere.settle_script(cfg, model, 1)) == {"0"}        # as bed2d settled it
+    assert frictions(soft_sphere.drop_script(cfg, model, 1, (0.1, 0.1), 1.0, 10, 0.05)) == {"0.5"}
+    assert frictions(soft_sphere.settle_script(Config(), model, 1)) == {"0.5"}  # the default: its friction
+
+
 def _bed(position, radius):
     spec = quick_config().bed  # 6 cm wide
     n = len(radius)

@@ -48,7 +48,7 @@ from bed2d.sim.drop import RestTest, impact_setup
 from bed2d.sim.packing import resolve_packing
 from bed2d.sim.source import source_digest
 from bed2d.sim.projectile import projectile_mass
-from bed2d.spec import Config, ConfigError
+from bed2d.spec import BedSpec, Config, ConfigError
 
 ENGINE = "lammps"
 BOX2D = "box2d"
@@ -137,28 +137,30 @@ def contact_law(model: SoftModel, friction: float) -> str:
             f"{friction:g} damping coeff_restitution")
 
 
-def pair_coefficients(cfg: Config, model: SoftModel) -> str:
-    bed, proj = cfg.bed, cfg.projectile
+def pair_coefficients(cfg: Config, model: SoftModel, bed: BedSpec) -> str:
+    proj = cfg.projectile
     return (f"pair_coeff 1 1 {contact_law(model, bed.friction)}\n"
             f"pair_coeff 1 2 {contact_law(model, proj.friction)}\n"
             f"pair_coeff 2 2 {contact_law(model, proj.friction)}\n")
 
 
-def walls(cfg: Config, model: SoftModel) -> str:
+def walls(bed: BedSpec, model: SoftModel) -> str:
     """Floor and side walls. Defined once with these IDs: a wall fix made anew forgets its contacts'
     tangential springs (a read_restart restores them into a fix of the same ID)."""
-    wall = contact_law(model, cfg.bed.wall_friction)
-    return (f"fix walls all wall/gran granular {wall} xplane 0.0 {cfg.bed.width:.10g}\n"
+    wall = contact_law(model, bed.wall_friction)
+    return (f"fix walls all wall/gran granular {wall} xplane 0.0 {bed.width:.10g}\n"
             f"fix floor all wall/gran granular {wall} yplane 0.0 NULL\n")
 
 
-def common_setup(cfg: Config, model: SoftModel, mover: str) -> str:
+def common_setup(cfg: Config, model: SoftModel, mover: str, bed: BedSpec | None = None) -> str:
     """Pair style, neighbours, walls, gravity and integration: issued before settling and again after
-    read_restart (LAMMPS restores a granular pair style with a zero cutoff otherwise)."""
+    read_restart (LAMMPS restores a granular pair style with a zero cutoff otherwise). The grains' and
+    walls' frictions are ``bed``'s (default: cfg's)."""
+    bed = bed or cfg.bed
     skin = 0.2 * cfg.bed.min_grain_diameter
     return f"""
 pair_style granular
-{pair_coefficients(cfg, model)}{walls(cfg, model)}neighbor {skin:.6g} multi
+{pair_coefficients(cfg, model, bed)}{walls(bed, model)}neighbor {skin:.6g} multi
 comm_modify mode multi vel yes
 neigh_modify delay 0
 fix gravity all gravity {cfg.bed.gravity:.10g} vector 0 -1 0
@@ -214,7 +216,9 @@ def write_bed_data(path: Path, bed: Bed, cfg: Config) -> dict:
 
 def settle_script(cfg: Config, model: SoftModel, ranks: int, fall_time: float = 0.0) -> str:
     """Settle the bed of bed.data under the DEM's contacts until the fastest grain is slower than settle_speed,
-    testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does)."""
+    testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does). Every
+    contact is at the pour friction, as bed2d settles (bed.preparation_spec); the drop restores the bed's:
+    a frictionless bed re-settled at friction 0.5 would lose its contact network (4.06 to 3.64 a grain)."""
     bed = cfg.bed
     areal = bed.grain_density * bed.thickness
     check = max(1, round(SETTLE_CHECK / model.dt))
@@ -235,7 +239,7 @@ create_atoms 2 single {cfg.bed.width / 2:.12g} {box_height(cfg) - cfg.projectile
 set type 2 diameter {cfg.projectile.diameter:.10g}
 set type 2 density/disc {areal * cfg.projectile.density / bed.grain_density:.10g}
 group grains type 1
-{common_setup(cfg, model, "grains")}
+{common_setup(cfg, model, "grains", bed.preparation_spec)}
 variable speed atom sqrt(vx*vx+vy*vy)
 compute vmax all reduce max v_speed
 thermo_style custom step time c_vmax
