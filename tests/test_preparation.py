@@ -204,6 +204,20 @@ def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache
     assert "deep / default final depth" in proc.stdout and str(tmp_path) in proc.stdout
 
 
+def test_the_packing_study_by_protocol_measures_what_each_preparation_reaches(tmp_path, cache_dir):
+    script = Path(__file__).parents[1] / "experiments" / "packing.py"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--protocols", "default", "pour_friction-0",
+                           "--seeds", "1", "2", "--out", str(tmp_path)], capture_output=True, text=True,
+                          env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = {r["preparation"]: r for r in csv.DictReader((tmp_path / "packing.csv").open())}
+    assert list(rows) == ["default", "pour_friction-0"] and "searches" not in proc.stdout
+    loose, dense = rows["default"], rows["pour_friction-0"]
+    assert float(dense["packing_fraction"]) > float(loose["packing_fraction"]) + 0.01   # frictionless packs denser
+    assert float(dense["coordination"]) > float(loose["coordination"])
+    assert all(r["n_drops"] == "6" and r["n_beds"] == "2" for r in rows.values())
+
+
 @pytest.mark.slow
 def test_the_impact_gif_reaches_the_target_too(tmp_path):
     from bed2d.execution.pipelines import impact_gif
