@@ -19,6 +19,8 @@ import sys
 from pathlib import Path
 
 from packing_study import PACKING, PREPARATIONS, PROTOCOL, RANGE, reach, study
+from packing_study.report import depth_slopes, drop_rows, figure, markdown
+from scaling_laws.report import write_markdown
 from scaling_laws.study import write_csv
 
 from bed2d import Config
@@ -53,13 +55,18 @@ def main(argv=None) -> int:
     try:
         if not by_protocol and any(not 0 < p < 1 for p in settings):
             raise ConfigError(f"--packings {' '.join(map(str, settings))}: each must be in (0, 1)")
-        rows = study(base, settings, spec, args, control)
+        rows, runs_by_setting = study(base, settings, spec, args, control)
     except ConfigError as exc:  # a bad argument, or a target a bed cannot reach
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if rows:
+        drops = drop_rows(runs_by_setting)
         write_csv(args.out / "packing.csv", rows)
-        print(f"wrote {args.out / 'packing.csv'}")
+        write_csv(args.out / "packing_drops.csv", drops)
+        command = "python experiments/packing.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        write_markdown(args.out / "packing.md", markdown(rows, depth_slopes(drops, list(runs_by_setting)), command))
+        figure(rows, drops, args.out)
+        print(f"wrote {args.out / 'packing.csv'}, packing_drops.csv, packing.md and packing.png")
     return 0
 
 

@@ -216,6 +216,9 @@ def test_the_packing_study_by_protocol_measures_what_each_preparation_reaches(tm
     assert float(dense["packing_fraction"]) > float(loose["packing_fraction"]) + 0.01   # frictionless packs denser
     assert float(dense["coordination"]) > float(loose["coordination"])
     assert all(r["n_drops"] == "6" and r["n_beds"] == "2" for r in rows.values())
+    drops = list(csv.DictReader((tmp_path / "packing_drops.csv").open()))
+    assert len(drops) == 12 and {d["seed"] for d in drops} == {"1", "2"}
+    assert "| 7 |" in (tmp_path / "packing.md").read_text() and (tmp_path / "packing.png").stat().st_size > 0
 
 
 @pytest.mark.slow

@@ -47,10 +47,11 @@ def reach(base: Config, seeds, workers: int, out: Path, protocols=None) -> int:
     return 0
 
 
-def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACKING) -> list[dict]:
-    """A sweep at each setting of ``control``: a target packing (PACKING) or a protocol's name (PROTOCOL)."""
+def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACKING) -> tuple[list[dict], dict]:
+    """A sweep at each setting of ``control``: a target packing (PACKING) or a protocol's name (PROTOCOL);
+    each setting's row and its drops at rest by setting name."""
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
-    rows = []
+    rows, runs_by_setting = [], {}
     for phi in settings:
         cfg = setting_config(base, control, phi, spec.max_speed, box_rules=not args.quick)
         name = f"packing-{phi:g}" if control is PACKING else phi
@@ -61,11 +62,12 @@ def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACK
             continue
         row, runs = run_setting(cfg, spec, args.out / name, options, box_rules=not args.quick,
                                 workers=args.workers)
+        runs_by_setting[name] = runs
         phi_reached, phi_se, _ = mean_over_realizations([r.bed_stats["packing_fraction"] for r in runs],
                                                         [r.config.bed.seed for r in runs])
-        setting = {"target": phi} if control is PACKING else {"preparation": phi}
+        setting = {"preparation": name, **({"target": phi} if control is PACKING else {})}
         coordination, coordination_se, _ = mean_over_realizations([r.bed_stats["coordination"] for r in runs],
                                                                   [r.config.bed.seed for r in runs])
         rows.append({**setting, "packing_fraction": phi_reached, "packing_fraction_se": phi_se,
                      "coordination": coordination, "coordination_se": coordination_se, **row})
-    return rows
+    return rows, runs_by_setting
