@@ -88,6 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scaling", action="store_true",
                    help="also check (g), that a denser projectile goes deeper: the same drops by a projectile "
                         "half as dense, kept in DIR-lighter (about 70 %% more time)")
+    p.add_argument("--packing", action="store_true",
+                   help="also check (h), that a denser bed stops the projectile shallower: the same seeds' beds "
+                        "poured frictionless, the same heights, kept in DIR-denser")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
@@ -291,13 +294,16 @@ def cmd_sweep(args) -> int:
 
 def cmd_check(args) -> int:
     from .analysis.trends import format_table
-    from .execution.pipelines import check
+    from .execution.pipelines import check, denser_config
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
     spec = _series_spec(args)
     options = _options(args)
     _check_execution(args, spec.configs(cfg))
-    _, trends, res = _run(check, cfg, out, spec, options, args.scaling, progress=_progress(args), **_run_options(args))
+    if args.packing:
+        denser_config(cfg)  # a configuration it cannot make denser is refused before any drop
+    _, trends, res = _run(check, cfg, out, spec, options, args.scaling, args.packing, progress=_progress(args),
+                          **_run_options(args))
     print(format_table(trends))
     if res is not None and res.closure:
         from .output.report import closure_headline

@@ -264,3 +264,43 @@ def test_check_with_scaling_drops_a_lighter_projectile_beside_the_check(tmp_path
         tiny_config().projectile.density / 2}
     assert table["(g)"]["measured"] == depth_grows_with_density(*drops, 2.0).measured
     assert "(g)" in capsys.readouterr().out
+
+
+def test_denser_bed_check_reads_the_depth_ratio_of_paired_drops_on_denser_beds():
+    from bed2d.analysis.trends import denser_bed_stops_shallower
+    rng = np.random.default_rng(2)
+    heights = [0.0, 0.05, 0.1, 0.2]
+    loose = [(seed, h, 0.01 + 0.05 * h, 0.80) for seed in (1, 2, 3, 4) for h in heights]
+    dense = [(seed, h, d * 0.7 * (1 + 0.03 * rng.standard_normal()), 0.84) for seed, h, d, _ in loose]
+    t = denser_bed_stops_shallower(loose, dense)
+    ratio, lo, hi = map(float, re.findall(r"\d+\.\d+", t.measured)[:3])
+    assert t.passed and lo < 0.7 < hi and abs(ratio - 0.7) < 0.03 and "0.840 against 0.800" in t.measured
+    same = [(seed, h, d * (1 + 0.03 * rng.standard_normal()), p) for seed, h, d, p in dense]
+    assert not denser_bed_stops_shallower(loose, [(s, h, d / 0.7, p) for s, h, d, p in same]).passed  # no effect
+    looser = [(s, h, d, 0.78) for s, h, d, _ in dense]
+    assert not denser_bed_stops_shallower(loose, looser).passed    # shallower, but not on a denser bed
+    assert not denser_bed_stops_shallower(loose, dense[:4]).passed  # one bed: no interval
+
+
+def test_check_with_packing_pours_the_same_seeds_denser_beside_the_check(tmp_path, cache_dir, capsys):
+    from conftest import tiny_config
+    from bed2d.analysis.trends import denser_bed_stops_shallower
+    from bed2d.record import load_runs
+    path = tmp_path / "tiny.toml"
+    path.write_text(tiny_config().to_toml())
+    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
+                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--packing",
+                 "--workers", "1"])
+    table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
+    assert list(table) == LABELS + ["(h)"]
+    assert code == (0 if all(t["passed"] for t in table.values()) else 1)
+    dense = load_runs(tmp_path / "o-denser")
+    assert {r.config.bed.pour_friction for r in dense} == {0.0} and {r.config.bed.seed for r in dense} == {1, 2, 3}
+    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth, r.bed_stats["packing_fraction"])
+              for r in runs] for runs in (load_runs(tmp_path / "o"), dense)]
+    assert table["(h)"]["measured"] == denser_bed_stops_shallower(*drops).measured
+    assert "(h)" in capsys.readouterr().out
+    frictionless = tiny_config(bed={"friction": 0.0, "wall_friction": 0.0}, projectile={"friction": 0.0})
+    path.write_text(frictionless.to_toml())
+    assert main(["check", "--config", str(path), "--out", str(tmp_path / "f"), "--packing", "--quiet"]) == 2
+    assert "bed.friction = 0: check --packing pours denser beds at friction 0" in capsys.readouterr().err

@@ -20,7 +20,9 @@ it applied, so a failure reads as physics, not as a bare assertion:
 (f) final depth against |v0| is a line with R^2 >= DEPTH_SPEED_R2_MIN;
 (g) with ``bed2d check --scaling`` only: the scaling study's density result (docs/scaling.md), the
     final depth grows as a power b > 0 of the projectile's density, the same beds and heights dropped
-    on by a projectile DENSITY_SCALING_FACTOR times as dense.
+    on by a projectile DENSITY_SCALING_FACTOR times as dense;
+(h) with ``bed2d check --packing`` only: the packing study's result (docs/packing.md), a denser bed stops
+    the projectile shallower: the same seeds' beds poured at DENSE_POUR_FRICTION, the same heights.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ JUMP_SLOPE_SIGMAS = 2.0
 DEPTH_SPEED_R2_MIN = 0.95
 DENSITY_SCALING_FACTOR = 0.5
 """``bed2d check --scaling`` drops a projectile this many times as dense as the configured one."""
+DENSE_POUR_FRICTION = 0.0
+"""``bed2d check --packing`` pours the same seeds' beds at this friction, then restores the configured one:
+the densest of the protocols (on the default 0.843 under the impact point against 0.803)."""
 
 
 @dataclass(frozen=True)
@@ -136,6 +141,32 @@ def depth_grows_with_density(heavy, light, density_ratio: float) -> Trend:
                  f"b = {mean:.2f} [95 %: {mean - half:.2f}, {mean + half:.2f}] over {len(b)} beds, "
                  f"against a projectile {density_ratio:g} times lighter",
                  "b's 95 % interval (t over beds) excludes 0")
+
+
+def denser_bed_stops_shallower(loose, dense) -> Trend:
+    """Check (h): a denser bed stops the projectile shallower, from paired drops.
+
+    loose, dense: (seed, height [m], final depth [m], packing under the impact point) of every drop on the
+    configured beds and on the same seeds' denser beds, from the same heights. log(d_dense / d) of each
+    pair from h > 0 is averaged on each bed; its 95 % interval is Student's t over the beds, and the
+    dense beds must be denser.
+    """
+    dense_depth = {(seed, round(h, 12)): d for seed, h, d, _ in dense}
+    by_bed: dict[int, list[float]] = {}
+    for seed, h, d, _ in loose:
+        d_dense = dense_depth.get((seed, round(h, 12)), math.nan)
+        if h > 0 and d > 0 and d_dense > 0:
+            by_bed.setdefault(seed, []).append(math.log(d_dense / d))
+    r = np.array([np.mean(v) for v in by_bed.values()])
+    if len(r) >= 2:
+        mean, half = float(r.mean()), float(stats.t.isf(0.025, len(r) - 1) * standard_error(r))
+    else:
+        mean, half = (float(r.mean()) if len(r) else math.nan), math.nan
+    phi_loose, phi_dense = (float(np.mean([p for *_, p in drops])) if drops else math.nan for drops in (loose, dense))
+    return Trend("(h)", "a denser bed stops the projectile shallower", bool(mean + half < 0 and phi_dense > phi_loose),
+                 f"d_dense/d = {math.exp(mean):.2f} [95 %: {math.exp(mean - half):.2f}, {math.exp(mean + half):.2f}] "
+                 f"over {len(r)} beds, area fraction under the impact point {phi_dense:.3f} against {phi_loose:.3f}",
+                 "the ratio's 95 % interval (t over beds) lies below 1, on denser beds")
 
 
 def drag_exists_at_every_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:

@@ -13,9 +13,10 @@ import json
 from pathlib import Path
 
 from ..analysis import AnalysisError, AnalysisOptions, ForceLawResult, analyze
-from ..analysis.trends import DENSITY_SCALING_FACTOR, Trend, check_trends, depth_grows_with_density
+from ..analysis.trends import (DENSE_POUR_FRICTION, DENSITY_SCALING_FACTOR, Trend, check_trends,
+                               denser_bed_stops_shallower, depth_grows_with_density)
 from ..record import Run, atomic_write, nan_to_none
-from ..spec import Config
+from ..spec import Config, ConfigError
 from .sweep import SweepResult, SweepSpec, group_key, run_sweep
 
 
@@ -57,13 +58,15 @@ def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, work
 
 
 def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptions | None = None,
-          scaling: bool = False, **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
+          scaling: bool = False, packing: bool = False,
+          **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
     """The drops of ``spec`` on ``base`` (reused where ``out`` has them), their analysis and the trend checks.
 
     check.json in ``out`` holds the table; forcelaw.json and summary.md the analysis, closed laws
     included. When the analysis is impossible the list holds one failed "analysis" trend that says
     why, and the result is None. scaling: also check (g) on the same drops by a lighter projectile,
-    kept in ``lighter_dir(out)`` (apart, so that no analysis of ``out`` mixes two projectiles).
+    kept in ``beside(out, "lighter")`` (apart, so that no analysis of ``out`` mixes two projectiles).
+    packing: also check (h) on the same seeds' beds poured denser, kept in ``beside(out, "denser")``.
     run_options: those of :func:`bed2d.execution.sweep.run_drops`.
     """
     from ..output.report import bed_summary, excluded_runs, write_reports
@@ -79,16 +82,18 @@ def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptio
         trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
                         "at least 3 drops at rest reaching 2 fixed depths")]
     if scaling:
-        trends.append(density_trend(base, usable, spec, lighter_dir(out), **run_options))
+        trends.append(density_trend(base, usable, spec, beside(out, "lighter"), **run_options))
+    if packing:
+        trends.append(packing_trend(base, usable, spec, beside(out, "denser"), **run_options))
     with atomic_write(Path(out) / "check.json") as fh:
         json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
     return sweep, trends, res
 
 
-def lighter_dir(out: str | Path) -> Path:
-    """Where ``check(..., scaling=True)`` keeps the lighter projectile's drops: beside ``out``."""
+def beside(out: str | Path, arm: str) -> Path:
+    """Where ``check`` keeps an arm's drops (the lighter projectile's, the denser beds'): beside ``out``."""
     out = Path(out)
-    return out.with_name(f"{out.name}-lighter")
+    return out.with_name(f"{out.name}-{arm}")
 
 
 def density_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, **run_options) -> Trend:
@@ -102,6 +107,26 @@ def density_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, **r
     drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in rs]
              for rs in (runs, sweep.runs)]
     return depth_grows_with_density(*drops, 1 / DENSITY_SCALING_FACTOR)
+
+
+def denser_config(base: Config) -> Config:
+    """``base`` on beds poured at DENSE_POUR_FRICTION (a packing target's search is left out)."""
+    if base.bed.friction == DENSE_POUR_FRICTION:
+        raise ConfigError(f"bed.friction = {base.bed.friction:g}: check --packing pours denser beds at friction "
+                          f"{DENSE_POUR_FRICTION:g}, which these grains have already")
+    return base.replace(bed={"pour_friction": DENSE_POUR_FRICTION, "pour_drag": 0.0, "packing_fraction": "none"})
+
+
+def packing_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, **run_options) -> Trend:
+    """Check (h): ``runs`` against the same seeds and heights on beds poured at DENSE_POUR_FRICTION."""
+    sweep = run_sweep(denser_config(base), spec, out, **run_options)
+    if sweep.failed or not all(r.ok for r in sweep.runs):
+        bad = len(sweep.failed) + sum(not r.ok for r in sweep.runs)
+        return Trend("(h)", "a denser bed stops the projectile shallower", False,
+                     f"{bad} of the denser beds' drops failed (in {out})", "every drop at rest")
+    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth, r.bed_stats["packing_fraction"])
+              for r in rs] for rs in (runs, sweep.runs)]
+    return denser_bed_stops_shallower(*drops)
 
 
 def sweep_groups(spec: SweepSpec, sweep: SweepResult, out: str | Path,
