@@ -52,12 +52,18 @@ def test_the_dem_settles_at_the_pour_friction_and_drops_at_the_beds():
     model = SoftModel.for_config(cfg, 0.01, 2.0, 1.0, 0.1)
 
     def frictions(text):
-        return {ln.split()[10] for ln in text.splitlines() if ln.startswith("pair_coeff 1 1")} | \
-               {ln.split()[12] for ln in text.splitlines() if "wall/gran" in ln}
+        """(what, friction) of each grain-grain and wall contact law, in the order the script sets them."""
+        return [(ln.split()[1], ln.split()[12 if "wall/gran" in ln else 10]) for ln in text.splitlines()
+                if ln.startswith("pair_coeff 1 1") or "wall/gran" in ln]
 
-    assert frictions(soft_sphere.settle_script(cfg, model, 1)) == {"0"}        # as bed2d settled it
-    assert frictions(soft_sphere.drop_script(cfg, model, 1, (0.1, 0.1), 1.0, 10, 0.05)) == {"0.5"}
-    assert frictions(soft_sphere.settle_script(Config(), model, 1)) == {"0.5"}  # the default: its friction
+    settle = soft_sphere.settle_script(cfg, model, 1)
+    first, then = settle.split("\nrun ")[2].split("\n", 1)    # the run at the pour friction, then the rest
+    assert round(int(first) * model.dt, 6) == soft_sphere.POUR_FRICTION_TIME
+    assert frictions(settle.split(then)[0]) == [("1", "0"), ("walls", "0"), ("floor", "0")]   # as bed2d poured
+    assert frictions(then) == [("1", "0.5"), ("walls", "0.5"), ("floor", "0.5")] and "label settle" in then
+    assert {f for _, f in frictions(soft_sphere.drop_script(cfg, model, 1, (0.1, 0.1), 1.0, 10, 0.05))} == {"0.5"}
+    default = soft_sphere.settle_script(Config(), model, 1)
+    assert {f for _, f in frictions(default)} == {"0.5"} and default.count("\nrun ") == 2   # no pour phase
 
 
 def _bed(position, radius):

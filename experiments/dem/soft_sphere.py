@@ -59,6 +59,10 @@ STEPS_PER_CONTACT = 30
 """DEM steps per contact time of the two smallest grains (at most: the step is rounded down to fit a record)."""
 SETTLE_CHECK = 1e-3
 """Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
+POUR_FRICTION_TIME = 0.02
+"""Simulated time [s] a bed poured at another friction settles at it in the DEM before the bed's friction is
+restored (the default's copy settles in 12-17 ms): long enough for the shrunk grains to close their gaps
+at the pour friction; a frictionless bed does not settle by the criterion (rattlers keep 0.015-0.025 m/s)."""
 REST_CHECK = 5e-4
 """Simulated time [s] between the DEM's checks of the projectile's speed during the drop (about: rounded
 to a whole number of records)."""
@@ -216,10 +220,14 @@ def write_bed_data(path: Path, bed: Bed, cfg: Config) -> dict:
 
 def settle_script(cfg: Config, model: SoftModel, ranks: int, fall_time: float = 0.0) -> str:
     """Settle the bed of bed.data under the DEM's contacts until the fastest grain is slower than settle_speed,
-    testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does). Every
-    contact is at the pour friction, as bed2d settles (bed.preparation_spec); the drop restores the bed's:
-    a frictionless bed re-settled at friction 0.5 would lose its contact network (4.06 to 3.64 a grain)."""
+    testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does). A bed poured
+    at another friction (bed.pour_friction) first settles at it for POUR_FRICTION_TIME, as bed2d settled it;
+    settled at the bed's friction from the start, a frictionless bed's copy lost its contact network
+    (4.06 to 3.64 contacts a grain)."""
     bed = cfg.bed
+    prep = bed.preparation_spec
+    at_pour = (f"run {max(1, round(POUR_FRICTION_TIME / model.dt))}\n"
+               f"{pair_coefficients(cfg, model, bed)}{walls(bed, model)}") if prep != bed else ""
     areal = bed.grain_density * bed.thickness
     check = max(1, round(SETTLE_CHECK / model.dt))
     first = max(check, round(fall_time / model.dt))
@@ -239,13 +247,13 @@ create_atoms 2 single {cfg.bed.width / 2:.12g} {box_height(cfg) - cfg.projectile
 set type 2 diameter {cfg.projectile.diameter:.10g}
 set type 2 density/disc {areal * cfg.projectile.density / bed.grain_density:.10g}
 group grains type 1
-{common_setup(cfg, model, "grains", bed.preparation_spec)}
+{common_setup(cfg, model, "grains", prep)}
 variable speed atom sqrt(vx*vx+vy*vy)
 compute vmax all reduce max v_speed
 thermo_style custom step time c_vmax
 thermo {check}
 run {first}
-label settle
+{at_pour}label settle
 run {check}
 if "$(c_vmax) > {bed.settle_speed:g} && $(step) < {most}" then "jump SELF settle"
 print "SETTLED $(step) $(time:%.10g) $(c_vmax:%.6g)"
