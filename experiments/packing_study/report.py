@@ -37,18 +37,33 @@ def _slope(phi, depth) -> tuple[float, float, float]:
 def depth_slopes(drops: list[dict], order: list[str]) -> list[dict]:
     """Per impact speed: the final depth's slope against the beds' own packing over every preparation, and
     over the looser and the denser half of them (a change of slope between the halves would show a
-    critical packing), each as [D_b per 0.01 of area fraction] and relative to the mean depth."""
+    critical packing), each as [D_b per 0.01 of area fraction] and relative to the mean depth; and
+    "within": the slope of the beds about their own preparation's means (does a bed's packing alone
+    predict its depth, without its protocol?)."""
     out = []
     halves = {"all": order, "looser half": order[:len(order) // 2], "denser half": order[len(order) // 2:]}
     for v in sorted({d["v0/V_c"] for d in drops}):
         row = {"v0/V_c": v}
+        at_v = [d for d in drops if d["v0/V_c"] == v]
         for label, names in halves.items():
-            mine = [d for d in drops if d["v0/V_c"] == v and d["preparation"] in names]
+            mine = [d for d in at_v if d["preparation"] in names]
             if len(mine) < 4:
                 continue
             b, half, mean = _slope([d["packing_fraction"] for d in mine], [d["final_depth/D_b"] for d in mine])
             row.update({f"{label} slope": b / 100, f"{label} slope_ci95": half / 100,
                         f"{label} relative": b / 100 / mean, f"{label} n": len(mine)})
+        about = {k: [] for k in ("phi", "depth")}
+        for name in order:
+            mine = [d for d in at_v if d["preparation"] == name]
+            for key, col in (("phi", "packing_fraction"), ("depth", "final_depth/D_b")):
+                x = np.array([d[col] for d in mine], dtype=float)
+                about[key].extend(x - x.mean())
+        if len(about["phi"]) >= len(order) + 2:
+            fit = stats.linregress(about["phi"], about["depth"])
+            dof = len(about["phi"]) - len(order) - 1   # one mean a preparation, and the slope
+            row.update({"within slope": fit.slope / 100,
+                        "within slope_ci95": stats.t.ppf(0.975, dof) * fit.stderr * math.sqrt(
+                            (len(about["phi"]) - 2) / dof) / 100})
         out.append(row)
     return out
 
@@ -73,11 +88,13 @@ def markdown(rows: list[dict], slopes: list[dict], command: str) -> str:
                      + f" | {100 * median:.1f} %, {100 * worst:.0f} % |")
     lines += ["", "The final depth against each bed's own packing, speed by speed (least squares over the beds; "
               "slope in D_b per 0.01 of area fraction ± its 95 % interval, and relative to the mean depth):", "",
-              "| v0/V_c | every preparation | relative | looser half | denser half |", "|---|---|---|---|---|"]
+              "| v0/V_c | every preparation | relative | looser half | denser half | within each preparation |",
+              "|---|---|---|---|---|---|"]
     for s in slopes:
         cell = lambda k: (f"{s[f'{k} slope']:+.3f} ± {s[f'{k} slope_ci95']:.3f}" if f"{k} slope" in s else "n/a")
         rel = f"{100 * s['all relative']:+.1f} %" if "all relative" in s else "n/a"
-        lines.append(f"| {s['v0/V_c']:g} | {cell('all')} | {rel} | {cell('looser half')} | {cell('denser half')} |")
+        lines.append(f"| {s['v0/V_c']:g} | {cell('all')} | {rel} | {cell('looser half')} | {cell('denser half')} | "
+                     f"{cell('within')} |")
     return "\n".join(lines) + "\n"
 
 
