@@ -246,26 +246,6 @@ def test_depth_grows_with_density_reads_the_exponent_of_paired_drops():
     assert not depth_grows_with_density(heavy[:4], light, 2.0).passed  # one bed: no interval
 
 
-def test_check_with_scaling_drops_a_lighter_projectile_beside_the_check(tmp_path, cache_dir, capsys):
-    from conftest import tiny_config
-    from bed2d.analysis.trends import depth_grows_with_density
-    from bed2d.record import load_runs
-    path = tmp_path / "tiny.toml"
-    path.write_text(tiny_config().to_toml())
-    code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
-                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling",
-                 "--workers", "1"])
-    table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
-    assert list(table) == LABELS + ["(g)"]
-    assert code == (0 if all(t["passed"] for t in table.values()) else 1)  # exit 1 exactly when a row fails
-    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in load_runs(p)]
-             for p in (tmp_path / "o", tmp_path / "o-lighter")]
-    assert {r.config.projectile.density for r in load_runs(tmp_path / "o-lighter")} == {
-        tiny_config().projectile.density / 2}
-    assert table["(g)"]["measured"] == depth_grows_with_density(*drops, 2.0).measured
-    assert "(g)" in capsys.readouterr().out
-
-
 def test_denser_bed_check_reads_the_depth_ratio_of_paired_drops_on_denser_beds():
     from bed2d.analysis.trends import denser_bed_stops_shallower
     rng = np.random.default_rng(2)
@@ -282,24 +262,31 @@ def test_denser_bed_check_reads_the_depth_ratio_of_paired_drops_on_denser_beds()
     assert not denser_bed_stops_shallower(loose, dense[:4]).passed  # one bed: no interval
 
 
-def test_check_with_packing_pours_the_same_seeds_denser_beside_the_check(tmp_path, cache_dir, capsys):
+def test_check_with_scaling_and_packing_drops_a_lighter_projectile_and_denser_beds_beside_the_check(
+        tmp_path, cache_dir, capsys):
     from conftest import tiny_config
-    from bed2d.analysis.trends import denser_bed_stops_shallower
+    from bed2d.analysis.trends import denser_bed_stops_shallower, depth_grows_with_density
     from bed2d.record import load_runs
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_config().to_toml())
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
-                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--packing",
-                 "--workers", "1"])
+                 "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling",
+                 "--packing", "--workers", "1"])
     table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
-    assert list(table) == LABELS + ["(h)"]
-    assert code == (0 if all(t["passed"] for t in table.values()) else 1)
+    assert list(table) == LABELS + ["(g)", "(h)"]
+    assert code == (0 if all(t["passed"] for t in table.values()) else 1)  # exit 1 exactly when a row fails
+    runs = load_runs(tmp_path / "o")
+    light = load_runs(tmp_path / "o-lighter")
+    assert {r.config.projectile.density for r in light} == {tiny_config().projectile.density / 2}
+    drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in rs] for rs in (runs, light)]
+    assert table["(g)"]["measured"] == depth_grows_with_density(*drops, 2.0).measured
     dense = load_runs(tmp_path / "o-denser")
     assert {r.config.bed.pour_friction for r in dense} == {0.0} and {r.config.bed.seed for r in dense} == {1, 2, 3}
     drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth, r.bed_stats["packing_fraction"])
-              for r in runs] for runs in (load_runs(tmp_path / "o"), dense)]
+              for r in rs] for rs in (runs, dense)]
     assert table["(h)"]["measured"] == denser_bed_stops_shallower(*drops).measured
-    assert "(h)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "(g)" in printed and "(h)" in printed
     frictionless = tiny_config(bed={"friction": 0.0, "wall_friction": 0.0}, projectile={"friction": 0.0})
     path.write_text(frictionless.to_toml())
     assert main(["check", "--config", str(path), "--out", str(tmp_path / "f"), "--packing", "--quiet"]) == 2
