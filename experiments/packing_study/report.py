@@ -70,11 +70,13 @@ def depth_slopes(drops: list[dict], order: list[str]) -> list[dict]:
 
 def markdown(rows: list[dict], slopes: list[dict], command: str) -> str:
     lines = [f"Made by `{command}`. Means over bed realizations ± their standard error.", "",
-             "| preparation | beds | drops | packing under the impact point | coordination | d/D_b at 7 V_c | "
-             "t_stop/T_c at 7 V_c | d1/D_b | (k/m)/(g/D_b) | C | kappa | cost [core-min] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| preparation | beds | drops | pile W x H [D_b] | packing under the impact point | coordination | "
+             "d/D_b at 7 V_c | t_stop/T_c at 7 V_c | d1/D_b | (k/m)/(g/D_b) | C | kappa | cost [core-min] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['preparation']} | {r['n_beds']} | {r['n_drops']} | {_pm(r, 'packing_fraction', 4)} | "
+        lines.append(f"| {r['preparation']} | {r['n_beds']} | {r['n_drops']} | {r['width/D_b']:.0f} x "
+                     f"{r['fill_depth/D_b']:.1f}{' (deepened)' if r.get('deepened') else ''} | "
+                     f"{_pm(r, 'packing_fraction', 4)} | "
                      f"{_pm(r, 'coordination')} | {_pm(r, 'final_depth/D_b')} | {_pm(r, 'stop_time/T_c')} | "
                      f"{_pm(r, 'd1/D_b')} | {_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | "
                      f"{r['wall_time'] / 60:.0f} |")
