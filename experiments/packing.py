@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from packing_study import PACKING, PREPARATIONS, PROTOCOL, RANGE, reach, study
-from packing_study.report import depth_slopes, drop_rows, figure, markdown
+from packing_study.report import drop_rows, figure, markdown
 from scaling_laws.report import write_markdown
 from scaling_laws.study import write_csv
 
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
         write_csv(args.out / "packing.csv", rows)
         write_csv(args.out / "packing_drops.csv", drops)
         command = "python experiments/packing.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        write_markdown(args.out / "packing.md", markdown(rows, depth_slopes(drops, list(runs_by_setting)), command))
+        write_markdown(args.out / "packing.md", markdown(rows, drops, command))
         figure(rows, drops, args.out)
         print(f"wrote {args.out / 'packing.csv'}, packing_drops.csv, packing.md and packing.png")
     return 0

@@ -12,6 +12,8 @@ from scipy import stats
 from scaling_laws.report import _pm
 from scaling_laws.study import LAW_PARAMETERS
 
+from bed2d.analysis.trends import denser_bed_stops_shallower
+
 
 def drop_rows(runs_by_setting: dict) -> list[dict]:
     """packing_drops.csv: every drop at rest with its bed's packing under the impact point and coordination."""
@@ -35,7 +37,7 @@ def _slope(phi, depth) -> tuple[float, float, float]:
 
 
 def depth_slopes(drops: list[dict], order: list[str]) -> list[dict]:
-    """Per impact speed: the final depth's slope against the beds' own packing over every preparation, and
+    """``order``: the preparations, loosest first. Per impact speed: the final depth's slope against the beds' own packing over every preparation, and
     over the looser and the denser half of them (a change of slope between the halves would show a
     critical packing), each as [D_b per 0.01 of area fraction] and relative to the mean depth; and
     "within": the slope of the beds about their own preparation's means (does a bed's packing alone
@@ -68,7 +70,9 @@ def depth_slopes(drops: list[dict], order: list[str]) -> list[dict]:
     return out
 
 
-def markdown(rows: list[dict], slopes: list[dict], command: str) -> str:
+def markdown(rows: list[dict], drops: list[dict], command: str) -> str:
+    """packing.md: each preparation's numbers and closed law, the depth's slopes against the packing, row (h)."""
+    slopes = depth_slopes(drops, [r["preparation"] for r in sorted(rows, key=lambda r: r["packing_fraction"])])
     lines = [f"Made by `{command}`. Means over bed realizations ± their standard error.", "",
              "| preparation | beds | drops | pile W x H [D_b] | packing under the impact point | coordination | "
              "d/D_b at 7 V_c | t_stop/T_c at 7 V_c | d1/D_b | (k/m)/(g/D_b) | C | kappa | cost [core-min] |",
@@ -97,7 +101,18 @@ def markdown(rows: list[dict], slopes: list[dict], command: str) -> str:
         rel = f"{100 * s['all relative']:+.1f} %" if "all relative" in s else "n/a"
         lines.append(f"| {s['v0/V_c']:g} | {cell('all')} | {rel} | {cell('looser half')} | {cell('denser half')} | "
                      f"{cell('within')} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n" + trend_text(drops)
+
+
+def trend_text(drops: list[dict], loose: str = "default", dense: str = "pour_friction-0") -> str:
+    """`bed2d check --packing`'s row (h) on the study's own beds: the default's pour against the frictionless one."""
+    arms = [[(d["seed"], d["v0/V_c"], d["final_depth/D_b"], d["packing_fraction"]) for d in drops
+             if d["preparation"] == name] for name in (loose, dense)]
+    if not all(arms):
+        return ""
+    t = denser_bed_stops_shallower(*arms)
+    return (f"\nCheck (h) of `bed2d check --packing` on these beds ({dense} against {loose}, the same seeds and "
+            f"speeds): {'PASS' if t.passed else 'FAIL'}: {t.measured}.\n")
 
 
 def figure(rows: list[dict], drops: list[dict], out: Path) -> Path:
