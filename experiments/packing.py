@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from packing_study import PACKING, PREPARATIONS, PROTOCOL, RANGE, reach, study
+from packing_study import PACKING, PREPARATIONS, PROTOCOL, PROTOCOLS, reach, study
 from packing_study.report import drop_rows, figure, markdown
 from scaling_laws.report import write_markdown
 from scaling_laws.study import write_csv
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--range", action="store_true", help="what the protocols reach, per bed; no drops")
-    ap.add_argument("--protocols", nargs="*", choices=["default", *RANGE],
+    ap.add_argument("--protocols", nargs="*", choices=list(PROTOCOLS),
                     help="--range: these only (default: all); else the study at these preparations "
                          f"(none named: {' '.join(PREPARATIONS)})")
     ap.add_argument("--packings", type=float, nargs="+", help="target area fractions under the impact point")
@@ -49,7 +49,10 @@ def main(argv=None) -> int:
                      args.protocols)
     by_protocol = args.protocols is not None and not args.packings
     control = PROTOCOL if by_protocol else PACKING
-    settings = (args.protocols or (PROTOCOL.quick_values if args.quick else PREPARATIONS)) if by_protocol else args.packings or (PACKING.quick_values if args.quick else PACKING.values)
+    if by_protocol:
+        settings = args.protocols or (PROTOCOL.quick_values if args.quick else PREPARATIONS)
+    else:
+        settings = args.packings or (PACKING.quick_values if args.quick else PACKING.values)
     spec = SweepSpec(seeds=tuple(args.seeds or ((1, 2) if args.quick else range(1, 7))),
                      speeds=3 if args.quick else args.speeds)
     try:

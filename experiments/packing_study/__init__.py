@@ -18,8 +18,10 @@ PACKING = Control("packing", "phi", (0.79, 0.81, 0.83, 0.84), (0.77, 0.80),
 PREPARATIONS = ("pour_friction-2-drag-90", "default", "pour_friction-0.2", "pour_friction-0")
 """The study's settings by protocol: loosest to densest (0.779, 0.803, 0.822, 0.843 on the default's box,
 docs/packing.md), each bed one pour, no search. "default" is the default's own pour."""
+PROTOCOLS = {"default": {}, **RANGE}
+"""Every preparation by name: the bed fields it sets ("default": none)."""
 PROTOCOL = Control("preparation", "protocol", PREPARATIONS, ("pour_friction-2", "pour_friction-0"),
-                   lambda cfg, name: cfg if name == "default" else cfg.replace(bed=RANGE[name]), {})
+                   lambda cfg, name: cfg.replace(bed=PROTOCOLS[name]) if PROTOCOLS[name] else cfg, {})
 
 
 def measure(name: str, cfg: Config) -> dict:
@@ -32,7 +34,7 @@ def measure(name: str, cfg: Config) -> dict:
 
 
 def reach(base: Config, seeds, workers: int, out: Path, protocols=None) -> int:
-    protocols = {name: RANGE[name] for name in protocols} if protocols else RANGE
+    protocols = {name: PROTOCOLS[name] for name in protocols} if protocols else RANGE
     jobs = [(name, base.replace(bed={**change, "seed": s})) for name, change in protocols.items() for s in seeds]
     with ProcessPoolExecutor(workers) as pool:
         rows = list(pool.map(measure, *zip(*jobs)))
@@ -52,9 +54,9 @@ def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACK
     each setting's row and its drops at rest by setting name."""
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     rows, runs_by_setting = [], {}
-    for phi in settings:
-        cfg = setting_config(base, control, phi, spec.max_speed, box_rules=not args.quick)
-        name = f"packing-{phi:g}" if control is PACKING else phi
+    for value in settings:
+        cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)
+        name = f"packing-{value:g}" if control is PACKING else value
         print(f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {len(spec.configs(cfg))}"
               f" drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops"
               + (" and the searches" if control is PACKING else ""))
@@ -63,11 +65,9 @@ def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACK
         row, runs = run_setting(cfg, spec, args.out / name, options, box_rules=not args.quick,
                                 workers=args.workers)
         runs_by_setting[name] = runs
-        phi_reached, phi_se, _ = mean_over_realizations([r.bed_stats["packing_fraction"] for r in runs],
-                                                        [r.config.bed.seed for r in runs])
-        setting = {"preparation": name, **({"target": phi} if control is PACKING else {})}
-        coordination, coordination_se, _ = mean_over_realizations([r.bed_stats["coordination"] for r in runs],
-                                                                  [r.config.bed.seed for r in runs])
-        rows.append({**setting, "packing_fraction": phi_reached, "packing_fraction_se": phi_se,
-                     "coordination": coordination, "coordination_se": coordination_se, **row})
+        reached = {"preparation": name, **({"target": value} if control is PACKING else {})}
+        for key in ("packing_fraction", "coordination"):  # each bed's, its mean over beds
+            mean, se, _ = mean_over_realizations([r.bed_stats[key] for r in runs], [r.config.bed.seed for r in runs])
+            reached.update({key: mean, f"{key}_se": se})
+        rows.append({**reached, **row})
     return rows, runs_by_setting
