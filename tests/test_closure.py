@@ -63,6 +63,18 @@ def test_the_entry_form_recovers_the_entry_loss():
     assert p["d1"] == pytest.approx(D1, rel=1e-3)
 
 
+def test_a_held_drag_refits_the_rest_and_a_wrong_one_closes_worse():
+    drops = entry_loss_drops(r=0.6, f0=3.0)
+    held = fit_law(drops, FORM["paper_entry"], drag=1 / D1).parameters(D_B)
+    assert held["d1"] == pytest.approx(D1, rel=1e-9) and held["entry_speed_ratio"] == pytest.approx(0.6, abs=1e-4)
+    assert held["F0_over_m"] == pytest.approx(3.0, rel=1e-3) and held["k_over_m"] == pytest.approx(K_OVER_M, rel=1e-3)
+    right, wrong = (closure(drops, FORM["paper_entry"], n_resamples=0, drag=c).summary()["final_depth_out_of_sample"]
+                    for c in (1 / D1, 4 / D1))
+    assert right["median"] < 1e-3 and wrong["median"] > 10 * right["median"]
+    with pytest.raises(ValueError, match="drag = .*one c"):
+        fit_law(drops, FORM["tabulated"], drag=1 / D1)
+
+
 def test_the_energy_rows_hold_exactly_on_the_law_from_contact_to_rest():
     """Every row of the energy-depth equation, the first (s = 0) and the rest point (K = 0) among them,
     is satisfied by the true parameters of an exact drop."""

@@ -219,6 +219,8 @@ def test_the_packing_study_by_protocol_measures_what_each_preparation_reaches(tm
     drops = list(csv.DictReader((tmp_path / "packing_drops.csv").open()))
     assert len(drops) == 12 and {d["seed"] for d in drops} == {"1", "2"}
     assert "| 7 |" in (tmp_path / "packing.md").read_text() and (tmp_path / "packing.png").stat().st_size > 0
+    closed = [r for r in rows.values() if r["analysis"] == "ok"]   # the closed law refitted with d1 held
+    assert closed and all(float(r["held-d1 closure_out_of_sample_median"]) >= 0 for r in closed)
 
 
 @pytest.mark.slow

@@ -76,10 +76,13 @@ def energy_path(d: DropData, form: LawForm, grid: np.ndarray) -> EnergyPath | No
 
 
 def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None,
-            paths: list[EnergyPath] | None = None) -> FittedLaw:
+            paths: list[EnergyPath] | None = None, drag: float | None = None) -> FittedLaw:
     """Least squares on the energy-depth rows of ``drops``, with c >= 0, 0 <= r <= 1 and the form's own
     bounds on F: F/m >= 0 for the paper's k s and the tabulated law (which also never falls with depth),
-    F0 unbounded in F0 + k s; c where no drop reaches is tied by the form (:meth:`LawForm.c_ties`)."""
+    F0 unbounded in F0 + k s; c where no drop reaches is tied by the form (:meth:`LawForm.c_ties`).
+
+    drag: hold the form's one c at this value [1/m] (1/d1 measured otherwise, at fixed depths say) and fit
+    the rest; a form with c tabulated is refused (ValueError)."""
     grid = form.grid(drops) if grid is None else grid
     paths = [p for p in (paths or [energy_path(d, form, grid) for d in drops]) if p is not None]
     if not paths:
@@ -100,7 +103,14 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
     rise[1:1 + n_F, 1:1 + n_F] = form.F_increments(n_F)
     rise[1 + n_F:, 1 + n_F:] = ties
     lo, hi = lo[:1 + n_F + n_c], hi[:1 + n_F + n_c]
-    p = rise @ lsq_linear(X @ rise, y, bounds=(lo, hi)).x
+    A, held = X @ rise, np.zeros(1 + n_F + n_c)
+    free = np.ones(len(held), dtype=bool)
+    if drag is not None:
+        if n_c != 1 or not drag >= 0:
+            raise ValueError(f"drag = {drag}: a held c needs a form with one c (not {form.name}) and c >= 0")
+        held[-1], free[-1] = drag, False
+    held[free] = lsq_linear(A[:, free], y - A @ held, bounds=(lo[free], hi[free])).x
+    p = rise @ held
     return FittedLaw(form=form, grid=grid, F_coef=p[1:1 + n_F], c_coef=p[1 + n_F:],
                      entry_speed_ratio=math.sqrt(max(p[0], 0.0)) if form.entry else 1.0, gravity=drops[0].gravity)
 
@@ -153,15 +163,17 @@ def stats_of(e: np.ndarray) -> dict:
     return {"median": float(np.median(e)) if len(e) else math.nan, "max": float(e.max()) if len(e) else math.nan}
 
 
-def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 100, seed: int = 0) -> Closure:
-    """Fit ``form`` to ``drops``; integrate it from each drop's impact speed; errors in and out of sample.
+def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 100, seed: int = 0,
+            drag: float | None = None) -> Closure:
+    """Fit ``form`` to ``drops`` (its c held at ``drag``, if given: :func:`fit_law`); integrate it from each
+    drop's impact speed; errors in and out of sample.
 
     Out of sample: one bed realization at a time is left out of the fit and predicted (needs 2 or more).
     The tabulated profile's 68 % band comes from resampling whole realizations (3 or more).
     """
     grid = form.grid(drops)
     paths = [energy_path(d, form, grid) for d in drops]
-    law = fit_law(drops, form, grid, paths)
+    law = fit_law(drops, form, grid, paths, drag)
     v0 = np.array([d.impact_speed for d in drops])
     measured = np.array([d.final_depth for d in drops])
     t_stop = np.array([d.stop_time for d in drops])
@@ -176,7 +188,7 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
         for s in unique:
             keep = seeds != s
             sub = fit_law([d for d, k in zip(drops, keep) if k], form, grid,
-                          [p for p, k in zip(paths, keep) if k])
+                          [p for p, k in zip(paths, keep) if k], drag)
             out[~keep] = sub.integrate(v0[~keep], **caps)["final_depth"] / measured[~keep] - 1
             laws_out.append(sub)
     res = Closure(law=law, impact_speed=v0, final_depth=measured,
@@ -184,7 +196,7 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
                   stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(law, drops, caps),
                   diameter=drops[0].diameter, caps=caps, seeds=seeds, laws_out=laws_out)
     if len(unique) >= 3 and n_resamples:
-        res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed)
+        res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed, drag)
     return res
 
 
@@ -204,12 +216,12 @@ def _z_rms(law: FittedLaw, drops: list[DropData], caps: dict) -> np.ndarray:
     return np.array(out)
 
 
-def _profile_band(drops, paths, form, grid, seeds, unique, n, seed) -> dict:
+def _profile_band(drops, paths, form, grid, seeds, unique, n, seed, drag=None) -> dict:
     members = {s: np.nonzero(seeds == s)[0] for s in unique}
     F, c, r = [], [], []
     for (picked,) in resamples(n, seed, unique):
         idx = rows_of(members, picked)
-        law = fit_law([drops[i] for i in idx], form, grid, [paths[i] for i in idx])
+        law = fit_law([drops[i] for i in idx], form, grid, [paths[i] for i in idx], drag)
         F.append(law.F_over_m(grid if len(grid) else np.zeros(1)))
         c.append(law.c(grid if len(grid) else np.zeros(1)))
         r.append(law.entry_speed_ratio)

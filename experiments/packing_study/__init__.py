@@ -6,7 +6,9 @@ from pathlib import Path
 from scaling_laws.study import Control, relative_cost, run_setting, setting_config, write_csv
 
 from bed2d import Config, get_bed
-from bed2d.analysis import AnalysisOptions, mean_over_realizations
+from bed2d.analysis import AnalysisError, AnalysisOptions, drop_data, mean_over_realizations
+from bed2d.analysis.closure import closure
+from bed2d.analysis.laws import FORMS
 from bed2d.execution.sweep import SweepSpec
 from bed2d.sim.bed import packing_under
 
@@ -69,5 +71,20 @@ def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACK
         for key in ("packing_fraction", "coordination"):  # each bed's, its mean over beds
             mean, se, _ = mean_over_realizations([r.bed_stats[key] for r in runs], [r.config.bed.seed for r in runs])
             reached.update({key: mean, f"{key}_se": se})
-        rows.append({**reached, **row})
+        rows.append({**reached, **row, **held_drag_closure(runs, row)})
     return rows, runs_by_setting
+
+
+def held_drag_closure(runs, row: dict) -> dict:
+    """The closed law (paper_entry) refitted with d1 held at the fixed depths' (``row``'s d1/D_b): its
+    closure out of sample, median and worst. Where the free fit's d1 departs from the fixed depths', this
+    says whether one d1 still closes the final depths."""
+    if row.get("analysis") != "ok" or not row["d1/D_b"] > 0:
+        return {}
+    form = next(f for f in FORMS if f.name == "paper_entry")
+    d1 = row["d1/D_b"] * runs[0].config.projectile.diameter
+    try:
+        out = closure([drop_data(r) for r in runs], form, n_resamples=0, drag=1 / d1).summary()
+    except AnalysisError:
+        return {}
+    return {f"held-d1 closure_out_of_sample_{k}": out["final_depth_out_of_sample"][k] for k in ("median", "max")}

@@ -85,13 +85,13 @@ def markdown(rows: list[dict], drops: list[dict], command: str) -> str:
                      f"{_pm(r, 'd1/D_b')} | {_pm(r, '(k/m)/(g/D_b)')} | {_pm(r, 'C')} | {_pm(r, 'kappa')} | "
                      f"{r['wall_time'] / 60:.0f} |")
     lines += ["", "The closed law (paper_entry) of each preparation, ± its jackknife error over beds; closure: "
-              "each bed's final depths predicted by the law fitted without it, median and worst:", "",
-              "| preparation | " + " | ".join(LAW_PARAMETERS) + " | closure out of sample |",
-              "|---|" + "---|" * (len(LAW_PARAMETERS) + 1)]
+              "each bed's final depths predicted by the law fitted without it, median and worst; the same "
+              "with d1 held at the fixed depths' d1/D_b (the table above):", "",
+              "| preparation | " + " | ".join(LAW_PARAMETERS) + " | closure out of sample | d1 held |",
+              "|---|" + "---|" * (len(LAW_PARAMETERS) + 2)]
     for r in rows:
-        median, worst = (r.get(f"law closure_out_of_sample_{k}", math.nan) for k in ("median", "max"))
         lines.append(f"| {r['preparation']} | " + " | ".join(_pm(r, f"law {c}") for c in LAW_PARAMETERS)
-                     + f" | {100 * median:.1f} %, {100 * worst:.0f} % |")
+                     + f" | {_closure(r, 'law')} | {_closure(r, 'held-d1')} |")
     lines += ["", "The final depth against each bed's own packing, speed by speed (least squares over the beds; "
               "slope in D_b per 0.01 of area fraction ± its 95 % interval, and relative to the mean depth):", "",
               "| v0/V_c | every preparation | relative | looser half | denser half | within each preparation |",
@@ -102,6 +102,11 @@ def markdown(rows: list[dict], drops: list[dict], command: str) -> str:
         lines.append(f"| {s['v0/V_c']:g} | {cell('all')} | {rel} | {cell('looser half')} | {cell('denser half')} | "
                      f"{cell('within')} |")
     return "\n".join(lines) + "\n" + trend_text(drops)
+
+
+def _closure(row: dict, law: str) -> str:
+    median, worst = (row.get(f"{law} closure_out_of_sample_{k}", math.nan) for k in ("median", "max"))
+    return f"{100 * median:.1f} %, {100 * worst:.0f} %"
 
 
 def trend_text(drops: list[dict], loose: str = "default", dense: str = "pour_friction-0") -> str:
