@@ -176,3 +176,19 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     bad = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
                           "--arms", "box2d_hertz_10k"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--arms: no drops of box2d_hertz_10k" in bad.stderr
+
+
+def test_the_resettle_study_finds_a_frictionless_bed_at_rest_at_the_drop_friction(cache_dir):
+    # a packing made at a lower friction stays at rest at a higher one (the slow deposition at 2 does not:
+    # docs/packing.md); a bad field exits 2 with one line
+    script = EXPERIMENTS / "studies" / "resettle.py"
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--set", "bed.pour_friction=0", "--seeds", "1"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    seed, bulk, _, under, _, move = proc.stdout.splitlines()[1].split(" | ")
+    before, after = (float(x) for x in bulk.split(" -> "))
+    assert seed == "1" and abs(after - before) < 0.005 and "not settled" not in proc.stdout
+    bad = subprocess.run([sys.executable, str(script), "--set", "bed.pour_friction=-1"], capture_output=True,
+                         text=True, env=env, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.strip().count("\n") == 0 and "bed.pour_friction" in bad.stderr
