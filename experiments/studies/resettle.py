@@ -21,11 +21,14 @@ from bed2d import Config, get_bed
 from bed2d.progress import Progress
 from bed2d.sim.bed import packing_under, settle, with_stats
 from bed2d.sim.engine import make_engine
+from bed2d.sim.packing import resolve_packing
 from bed2d.spec import ConfigError, quick_config, with_overrides
 
 
 def resettled(cfg: Config):
-    """The bed of ``cfg`` as made, and settled again at cfg.bed.friction; (before, after, steps, settled)."""
+    """The bed of ``cfg`` as made (a packing target searched first), and settled again at cfg.bed.friction;
+    (before, after, steps, settled)."""
+    cfg = resolve_packing(cfg)
     bed, _ = get_bed(cfg.bed, cfg.solver)
     engine = make_engine(cfg.solver.settle_engine, cfg.bed, cfg.solver, bed.radius, bed.position, bed.angle,
                          settling=True)
@@ -52,7 +55,11 @@ def main(argv=None) -> int:
           "largest move [d]")
     for seed in args.seeds:
         cfg = base.replace(bed={"seed": seed})
-        before, after, steps, settled = resettled(cfg)
+        try:
+            before, after, steps, settled = resettled(cfg)
+        except ConfigError as exc:  # a packing target out of reach
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         x0, d_b = cfg.bed.width / 2 + cfg.projectile.x_offset, cfg.projectile.diameter
         under = [packing_under(b, x0, d_b)["packing_fraction"] for b in (before, after)]
         move = float(abs(after.position - before.position).max()) / cfg.bed.grain_diameter
