@@ -109,7 +109,8 @@ class BedSpec(_Spec):
     pour_friction: float | str = _spec_field("same", {**_rule(
         "1", "must be in [0, 2]", lambda x: 0 <= x <= 2,
         "friction of every contact while the bed is made ('same': bed.friction and bed.wall_friction); "
-        "lower packs denser, higher looser; the drop always runs at bed.friction"), "auto": "same"})
+        "lower packs denser; a bed made above the drop's friction is settled again at it before the drop, "
+        "which always runs at bed.friction"), "auto": "same"})
     packing_fraction: float | str = _spec_field("none", {**_rule(
         "1", "must be in (0, 1)", lambda x: 0 < x < 1,
         "target area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), reached within "
@@ -156,6 +157,13 @@ class BedSpec(_Spec):
             return self
         return dataclasses.replace(self, friction=self.pour_friction, wall_friction=self.pour_friction,
                                    pour_friction="same", packing_fraction="none")
+
+    @property
+    def settled_again(self) -> bool:
+        """Whether the bed is settled again at bed.friction after it is made: a pour above the drop's
+        friction (grains' or walls') leaves a bed not at rest at it (experiments/studies/resettle.py: it
+        compacts by 0.004-0.017 in 60-170 ms). One made at a lower friction is at rest at a higher one."""
+        return self.pour_friction != "same" and self.pour_friction > min(self.friction, self.wall_friction)
 
     @property
     def min_grain_diameter(self) -> float:

@@ -64,6 +64,8 @@ def test_the_dem_settles_at_the_pour_friction_and_drops_at_the_beds():
     assert {f for _, f in frictions(soft_sphere.drop_script(cfg, model, 1, (0.1, 0.1), 1.0, 10, 0.05))} == {"0.5"}
     default = soft_sphere.settle_script(Config(), model, 1)
     assert {f for _, f in frictions(default)} == {"0.5"} and default.count("\nrun ") == 2   # no pour phase
+    above = soft_sphere.settle_script(Config().replace(bed={"pour_friction": 2.0}), model, 1)
+    assert {f for _, f in frictions(above)} == {"0.5"} and above.count("\nrun ") == 2   # bed2d settled it again
 
 
 def _bed(position, radius):

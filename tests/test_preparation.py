@@ -71,12 +71,28 @@ def test_a_pour_at_the_bed_friction_is_the_default_pour_bit_for_bit():
     assert np.array_equal(plain.position, same.position)
 
 
-def test_lower_pour_friction_packs_denser_and_higher_looser():
+def test_lower_pour_friction_packs_denser_and_a_slow_deposition_looser():
     cfg = tiny_config()
-    phi = {mu: build_bed(dataclasses.replace(cfg.bed, pour_friction=mu), cfg.solver).stats["area_fraction"]
-           for mu in (0.0, 2.0)}
+    dense = build_bed(dataclasses.replace(cfg.bed, pour_friction=0.0), cfg.solver).stats["area_fraction"]
+    loose = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0), cfg.solver).stats["area_fraction"]
     default = build_bed(cfg.bed, cfg.solver).stats["area_fraction"]
-    assert phi[0.0] > default + 0.01 and phi[2.0] < default
+    assert dense > default + 0.01 and loose < default
+
+
+def test_a_bed_made_above_the_drop_friction_is_settled_again_at_it(monkeypatch):
+    cfg = tiny_config(bed={"pour_friction": 2.0})
+    assert cfg.bed.settled_again and not BedSpec(pour_friction=0.1).settled_again
+    assert BedSpec(pour_friction=0.5, wall_friction=0.3).settled_again   # above the walls' friction
+    frictions = []
+    monkeypatch.setattr(bed_module, "make_engine",
+                        lambda name, s, *a, **k: frictions.append(s.friction) or make_engine(name, s, *a, **k))
+    bed = build_bed(cfg.bed, cfg.solver)
+    assert frictions == [2.0, 0.5] and bed.settled
+    again = make_engine("pymunk", cfg.bed, cfg.solver, bed.radius, bed.position, bed.angle, settling=True)
+    n_max = int(cfg.bed.max_settle_time / cfg.solver.dt)
+    bed_module.settle(again, cfg.bed, cfg.solver.dt, n_max, 0.0, bed_module.Progress(None, quiet=True))
+    moved = np.abs(again.read_grains()["position"] - bed.position).max()
+    assert moved < 0.05 * cfg.bed.grain_diameter          # at rest at the drop's friction: it stays
 
 
 @pytest.mark.parametrize("engine", ["pymunk", "box2d"])
@@ -168,7 +184,7 @@ def test_an_unreachable_packing_target_exits_2_naming_the_range(tmp_path):
     assert out.returncode == 2
     line = out.stderr.strip().splitlines()[-1]
     assert line.startswith("bed2d: error: bed.packing_fraction = 0.95: bed seed 1 reaches 0.")
-    assert line.endswith("under the impact point (bed.pour_friction 0, to 2 with bed.pour_drag 90)")
+    assert line.endswith("under the impact point (bed.pour_friction 0, to 0.5 with bed.pour_drag 90)")
     with pytest.raises(ConfigError, match="bed.preparation must be 'pour'"):
         BedSpec(packing_fraction=0.8, preparation="tap")
     with pytest.raises(ConfigError, match="bed.pour_drag = 50.0: bed.packing_fraction chooses it"):
@@ -236,7 +252,7 @@ def test_a_slow_deposition_settles_under_its_drag_then_again_without_it(monkeypa
     with pytest.raises(ConfigError, match=r"bed.pour_drag = 200.0: the grains would sink at gravity/pour_drag"):
         BedSpec(pour_drag=200.0)
     drags = calls_to(monkeypatch, "set_drag")
-    slow = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0, pour_friction=2.0), cfg.solver)
+    slow = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0), cfg.solver)
     assert drags == [90.0, 0.0] and slow.settled   # how loose it packs: experiments/packing.py --range
     assert slow.settle_time > build_bed(cfg.bed, cfg.solver).settle_time          # it sank slowly
 

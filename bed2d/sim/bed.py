@@ -118,8 +118,9 @@ def max_speed(state: dict[str, np.ndarray]) -> float:
 def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = None) -> Bed:
     """Make a bed by spec.preparation on solver.settle_engine, every contact at spec.pour_friction: pour
     and settle (step until the fastest grain is slower than spec.settle_speed; under spec.pour_drag, if
-    any, then again without it); for 'tap', then tap the box spec.taps times, settling again after each.
-    Each settling gives up after spec.max_settle_time."""
+    any, then again without it); for 'tap', then tap the box spec.taps times, settling again after each;
+    made above the drop's friction (spec.settled_again), settle once more at spec.friction. Each settling
+    gives up after spec.max_settle_time."""
     if spec.packing_fraction != "none" and spec.pour_friction == "same":
         raise ConfigError(f"bed.packing_fraction = {spec.packing_fraction!r}: the pour friction that reaches it is "
                           "not chosen yet (bed2d.sim.packing.resolve_packing chooses it)")
@@ -144,8 +145,13 @@ def build_bed(spec: BedSpec, solver: SolverSpec, progress: Progress | None = Non
         steps += tap(engine, spec, solver.dt)
         more, ok = settle(engine, spec, solver.dt, n_max, 0.0, progress)
         steps, settled = steps + more, settled and ok
-    progress.close()
     state = engine.read_grains()
+    if spec.settled_again:  # the engines set friction per shape when a world is made: make it again
+        engine = make_engine(solver.settle_engine, spec, solver, diameters / 2, state["position"], state["angle"],
+                             state["velocity"], state["angular_velocity"], settling=True)
+        more, ok = settle(engine, spec, solver.dt, n_max, 0.0, progress)
+        steps, settled, state = steps + more, settled and ok, engine.read_grains()
+    progress.close()
     bed = Bed(spec=spec, solver=solver, radius=diameters / 2, position=state["position"],
               angle=state["angle"], velocity=state["velocity"],
               angular_velocity=state["angular_velocity"], settle_time=steps * solver.dt,

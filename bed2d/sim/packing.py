@@ -2,10 +2,10 @@
 
 ``bed.packing_fraction = phi`` asks for a bed whose area fraction under the impact point (the window of
 :data:`bed2d.sim.bed.IMPACT_WINDOW`) is phi within ``bed.packing_tolerance``. The pour friction sets it
-(lower packs denser), and beyond the loosest pour a slow deposition (``bed.pour_drag``) packs looser
-still: :func:`resolve_packing` searches one looseness s for each bed realization (s in [0, 2]: the pour
-friction s; s in [2, 3]: pour friction 2 and a drag of (s - 2) x the largest, :data:`MAX_DRAG`), by
-regula falsi between s = 0 and 3, each try a bed settled and cached like any other, and writes the
+below the drop's friction f (lower packs denser), and a slow deposition at f (``bed.pour_drag``) packs
+looser: :func:`resolve_packing` searches one looseness s for each bed realization (s in [0, f]: the pour
+friction s; s in [f, f + 1]: pour friction f and a drag of (s - f) x the largest, :data:`MAX_DRAG`), by
+regula falsi between s = 0 and f + 1, each try a bed settled and cached like any other, and writes the
 answer into the configuration (``bed.pour_friction``, ``bed.pour_drag``), so that the configuration
 says how its bed was made. The answers are kept beside the bed cache (``packing-<key>.json``, with every try), so a
 second call settles nothing.
@@ -25,8 +25,9 @@ from .bed import packing_under
 from .cache import cache_key, default_cache_dir, get_bed
 from .source import source_digest
 
-POUR_FRICTION_RANGE = (0.0, 2.0)
-"""The pour frictions searched: the densest and the loosest pour."""
+DENSEST_POUR_FRICTION = 0.0
+"""The pour friction of the densest pour searched. The loosest is the drop's: a pour above it is settled
+again at it (:attr:`bed2d.spec.BedSpec.settled_again`) and gains no looseness that lasts."""
 MAX_DRAG = 90.0
 """The slow deposition's largest drag [1/s] (grains sink at 11 cm/s; at most what bed.pour_drag allows)."""
 MAX_TRIES = 16
@@ -49,7 +50,7 @@ def resolve_packing(cfg: Config, cache_dir: Path | None = None, progress: Progre
         kept = json.loads(path.read_text())
         return cfg.replace(bed={k: kept[k] for k in ("pour_friction", "pour_drag")})
     target, tol, tries = spec.packing_fraction, spec.packing_tolerance, []
-    top = POUR_FRICTION_RANGE[1]
+    top = min(spec.friction, 2.0)   # 2: bed.pour_friction's largest
     most_drag = min(MAX_DRAG, spec.gravity / (10 * spec.settle_speed))
 
     def preparation(s: float) -> dict:
@@ -61,7 +62,7 @@ def resolve_packing(cfg: Config, cache_dir: Path | None = None, progress: Progre
         tries.append((s, packing_under(bed, x0, diameter)["packing_fraction"]))
         return tries[-1][1] - target
 
-    lo, hi = POUR_FRICTION_RANGE[0], top + 1.0
+    lo, hi = DENSEST_POUR_FRICTION, top + 1.0
     f_lo, f_hi = miss(lo), miss(hi)
     if f_lo < -tol or f_hi > tol:
         raise ConfigError(f"bed.packing_fraction = {target!r}: bed seed {spec.seed} reaches {tries[1][1]:.4f} to "

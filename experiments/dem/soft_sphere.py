@@ -60,7 +60,7 @@ STEPS_PER_CONTACT = 30
 SETTLE_CHECK = 1e-3
 """Simulated time [s] between the DEM's checks of the fastest grain while it settles (and the least it settles)."""
 POUR_FRICTION_TIME = 0.02
-"""Simulated time [s] a bed poured at another friction settles at it in the DEM before the bed's friction is
+"""Simulated time [s] a bed poured at a lower friction settles at it in the DEM before the bed's friction is
 restored (the default's copy settles in 12-17 ms): long enough for the shrunk grains to close their gaps
 at the pour friction; a frictionless bed does not settle by the criterion (rattlers keep 0.015-0.025 m/s)."""
 REST_CHECK = 5e-4
@@ -221,11 +221,12 @@ def write_bed_data(path: Path, bed: Bed, cfg: Config) -> dict:
 def settle_script(cfg: Config, model: SoftModel, ranks: int, fall_time: float = 0.0) -> str:
     """Settle the bed of bed.data under the DEM's contacts until the fastest grain is slower than settle_speed,
     testing from ``fall_time`` on (a pour: when its top row could have landed, as bed2d does). A bed poured
-    at another friction (bed.pour_friction) first settles at it for POUR_FRICTION_TIME, as bed2d settled it;
+    at a lower friction (bed.pour_friction) first settles at it for POUR_FRICTION_TIME, as bed2d settled it;
     settled at the bed's friction from the start, a frictionless bed's copy lost its contact network
-    (4.06 to 3.64 contacts a grain)."""
+    (4.06 to 3.64 contacts a grain). One poured above it bed2d settled again at the bed's friction: so does
+    its copy."""
     bed = cfg.bed
-    prep = bed.preparation_spec
+    prep = bed if bed.settled_again else bed.preparation_spec
     at_pour = (f"run {max(1, round(POUR_FRICTION_TIME / model.dt))}\n"
                f"{pair_coefficients(cfg, model, bed)}{walls(bed, model)}") if prep != bed else ""
     areal = bed.grain_density * bed.thickness

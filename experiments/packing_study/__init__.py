@@ -14,15 +14,16 @@ from bed2d.sim.bed import packing_under
 
 RANGE = {**{f"pour_friction-{mu:g}": {"pour_friction": mu} for mu in (0.0, 0.1, 0.2, 0.5, 1.0, 2.0)},
          "tap-10x2g": {"preparation": "tap", "taps": 10, "tap_amplitude": 2.0},
-         "pour_friction-2-drag-90": {"pour_friction": 2.0, "pour_drag": 90.0}}
+         "pour_friction-2-drag-90": {"pour_friction": 2.0, "pour_drag": 90.0}, "drag-90": {"pour_drag": 90.0}}
+"""Every protocol --range measures. Those poured above the drop's friction (1, 2) are settled again at it."""
 PACKING = Control("packing", "phi", (0.79, 0.81, 0.83, 0.84), (0.77, 0.80),
                   lambda cfg, x: cfg.replace(bed={"packing_fraction": x}), {})
-PREPARATIONS = ("pour_friction-2-drag-90", "default", "pour_friction-0.2", "pour_friction-0")
-"""The study's settings by protocol: loosest to densest (0.779, 0.803, 0.822, 0.843 on the default's box,
-docs/packing.md), each bed one pour, no search. "default" is the default's own pour."""
+PREPARATIONS = ("drag-90", "default", "pour_friction-0.2", "pour_friction-0")
+"""The study's settings by protocol, loosest to densest (a slow deposition at the drop's friction, the
+default's own pour, pours at 0.2 and 0: docs/packing.md), each bed one pour, no search."""
 PROTOCOLS = {"default": {}, **RANGE}
 """Every preparation by name: the bed fields it sets ("default": none)."""
-PROTOCOL = Control("preparation", "protocol", PREPARATIONS, ("pour_friction-2", "pour_friction-0"),
+PROTOCOL = Control("preparation", "protocol", PREPARATIONS, ("drag-90", "pour_friction-0"),
                    lambda cfg, name: cfg.replace(bed=PROTOCOLS[name]) if PROTOCOLS[name] else cfg, {})
 
 

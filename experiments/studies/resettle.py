@@ -3,8 +3,9 @@
     python experiments/studies/resettle.py [--set bed.pour_friction=2 --set bed.pour_drag=90] [--seeds 1 2]
         [--quick]
 
-A bed poured at bed.pour_friction is dropped on at bed.friction without settling again. A packing made at
-a lower friction stays at rest at a higher one; one made at a higher friction may not. Per bed this
+A packing made at a lower friction stays at rest at a higher one; one made at a higher friction did not
+(poured at friction 2, a bed compacted by 0.013-0.019 at 0.5), so bed2d now settles such a bed again at
+bed.friction (bed2d.spec.BedSpec.settled_again) and this script checks that it is at rest. Per bed this
 prints the bulk area fraction, the coordination and the area fraction under the impact point as made and
 after settling again at bed.friction (under the same criterion), the simulated time that took [ms] and the
 largest grain displacement [grain diameters]. The beds as made come from the bed cache.
