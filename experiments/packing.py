@@ -1,7 +1,8 @@
 """Bed preparation as a control: what the protocols reach, and the impact against the packing fraction.
 
     python experiments/packing.py [--range] [--packings 0.79 0.81 0.83 0.84 | --protocols NAME ...]
-        [--seeds 1 2 3 4 5 6] [--speeds 8] [--workers N] [--out experiments/output/packing] [--plan] [--quick]
+        [--seeds 1 2 3 4 5 6] [--speeds 8] [--workers N] [--out experiments/output/packing] [--merge docs]
+        [--plan] [--quick]
 
 --range settles each seed's bed under every protocol of RANGE (or --protocols) and writes range.csv:
 per bed, the area fraction under the impact point (+-3 D_b, 0.25-2.25 D_b deep), the bulk's,
@@ -11,7 +12,8 @@ a resumable sweep of --seeds x --speeds, 0-7 sqrt(g D_b), in the scaling study's
 packing reached, final depth and stop time at the top speed, d1, k/m, C, kappa and the closed law's
 terms, with standard errors over bed realizations. With --protocols (without --range) the settings are
 preparations instead (`default`, or a name of RANGE; none named: PREPARATIONS, loosest to densest),
-each bed one pour, the packing it reaches measured, not searched for.
+each bed one pour, the packing it reaches measured, not searched for. --merge DIR adds DIR's rows (its
+packing.csv and packing_drops.csv) of the other preparations of PREPARATIONS: one arm rerun alone.
 """
 
 import argparse
@@ -19,7 +21,7 @@ import sys
 from pathlib import Path
 
 from packing_study import PACKING, PREPARATIONS, PROTOCOL, PROTOCOLS, reach, study
-from packing_study.report import drop_rows, figure, markdown
+from packing_study.report import drop_rows, figure, markdown, merged
 from scaling_laws.report import write_markdown
 from scaling_laws.study import write_csv
 
@@ -39,10 +41,14 @@ def main(argv=None) -> int:
     ap.add_argument("--speeds", type=int, default=8, help="impact speeds, 0 to 7 sqrt(g D_b)")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/packing"))
+    ap.add_argument("--merge", type=Path, metavar="DIR", help="keep DIR's rows of the other preparations")
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 2 packings, 2 seeds, 3 speeds (seconds)")
     args = ap.parse_args(argv)
     args.workers = args.workers or (1 if args.quick else None)  # quick drops cost less than a pool's start
+    if args.merge and not all((args.merge / f).is_file() for f in ("packing.csv", "packing_drops.csv")):
+        print(f"error: --merge {args.merge}: must hold packing.csv and packing_drops.csv", file=sys.stderr)
+        return 2
     base = quick_config(bed={"packing_tolerance": 0.01}) if args.quick else Config()  # a small, noisy window
     if args.range:
         return reach(base, args.seeds or ([1, 2] if args.quick else [1, 2, 3, 4]), args.workers, args.out,
@@ -64,6 +70,8 @@ def main(argv=None) -> int:
         return 2
     if rows:
         drops = drop_rows(runs_by_setting)
+        if args.merge:
+            rows, drops = merged(rows, drops, args.merge, PREPARATIONS)
         write_csv(args.out / "packing.csv", rows)
         write_csv(args.out / "packing_drops.csv", drops)
         command = "python experiments/packing.py " + " ".join(argv if argv is not None else sys.argv[1:])

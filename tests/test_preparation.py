@@ -237,6 +237,16 @@ def test_the_packing_study_by_protocol_measures_what_each_preparation_reaches(tm
     assert "| 7 |" in (tmp_path / "packing.md").read_text() and (tmp_path / "packing.png").stat().st_size > 0
     closed = [r for r in rows.values() if r["analysis"] == "ok"]   # the closed law refitted with d1 held
     assert closed and all(float(r["held-d1 closure_out_of_sample_median"]) >= 0 for r in closed)
+    table = (tmp_path / "packing.md").read_text()
+    again = subprocess.run([*proc.args[:4], "default", "--seeds", "1", "2", "--out", str(tmp_path), "--merge",
+                            str(tmp_path)], capture_output=True, text=True, timeout=300,
+                           env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)})   # one arm again, its drops kept
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert list(csv.DictReader((tmp_path / "packing.csv").open())) == list(rows.values())   # the other arm kept
+    assert len(list(csv.DictReader((tmp_path / "packing_drops.csv").open()))) == 12
+    assert (tmp_path / "packing.md").read_text().split("\n", 1)[1] == table.split("\n", 1)[1]
+    bad = subprocess.run([*proc.args[:4], "default", "--merge", str(tmp_path / "none")], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.strip() == f"error: --merge {tmp_path / 'none'}: must hold packing.csv and packing_drops.csv"
 
 
 @pytest.mark.slow

@@ -3,6 +3,7 @@ own packing fraction, speed by speed."""
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
@@ -28,6 +29,29 @@ def drop_rows(runs_by_setting: dict) -> list[dict]:
                          "final_depth/D_b": r.summary.final_depth / d_b,
                          "stop_time/T_c": r.summary.stop_time / math.sqrt(d_b / g)})
     return rows
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a packing.csv or packing_drops.csv, numbers as numbers (empty cells left out)."""
+    def value(text: str):
+        for kind in (int, float):
+            try:
+                return kind(text)
+            except ValueError:
+                pass
+        return {"True": True, "False": False}.get(text, text)
+    with path.open() as fh:
+        return [{k: value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
+
+
+def merged(rows: list[dict], drops: list[dict], earlier: Path, names) -> tuple[list[dict], list[dict]]:
+    """rows and drops with ``earlier``'s (a folder's packing.csv and packing_drops.csv) of the preparations in
+    ``names`` that these do not hold, loosest first: one arm rerun alone, the others kept."""
+    new = {r["preparation"] for r in rows}
+    keep = lambda r: r["preparation"] in names and r["preparation"] not in new
+    rows = rows + [r for r in read_rows(earlier / "packing.csv") if keep(r)]
+    drops = drops + [d for d in read_rows(earlier / "packing_drops.csv") if keep(d)]
+    return sorted(rows, key=lambda r: r["packing_fraction"]), drops
 
 
 def _slope(phi, depth) -> tuple[float, float, float]:
