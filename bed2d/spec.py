@@ -23,8 +23,6 @@ import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-import tomli_w
-
 from .shapes import SHAPES, unread_shape_field
 from .spec_fields import AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field
 
@@ -404,26 +402,8 @@ class Config:
 
     def to_toml(self, comments: bool = True) -> str:
         """The configuration as TOML; with comments, each field's unit and meaning."""
-        text = tomli_w.dumps(self.to_dict())
-        if not comments:
-            return text
-        docs = {}
-        for section in fields(self):
-            for f in fields(section.default_factory):
-                unit = f.metadata.get("unit", "")
-                unit = f" [{unit}]" if unit and unit not in ("", "1") else ""
-                docs[(section.name, f.name)] = f"{f.metadata.get('doc', '')}{unit}"
-        out, section = [], None
-        for line in text.splitlines():
-            if line.startswith("["):
-                section = line.strip("[]")
-            elif "=" in line and section:
-                key = line.split("=", 1)[0].strip()
-                doc = docs.get((section, key))
-                if doc:
-                    line = f"{line:<32} # {doc}"
-            out.append(line)
-        return "\n".join(out) + "\n"
+        from .spec_toml import to_toml
+        return to_toml(self, comments)
 
 
 def drop_solver_iterations(solver: SolverSpec, bed: BedSpec) -> int:
