@@ -179,8 +179,8 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
 
 
 def test_the_resettle_study_finds_a_frictionless_bed_at_rest_at_the_drop_friction(cache_dir):
-    # a packing made at a lower friction stays at rest at a higher one (the slow deposition at 2 does not:
-    # docs/packing.md); a bad field exits 2 with one line
+    # a packing made at a lower friction stays at rest at a higher one (one made above it bed2d settles
+    # again: tests/test_preparation.py); a bad field exits 2 with one line
     script = EXPERIMENTS / "studies" / "resettle.py"
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     proc = subprocess.run([sys.executable, str(script), "--quick", "--set", "bed.pour_friction=0", "--seeds", "1"],
