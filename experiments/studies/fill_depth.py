@@ -6,7 +6,7 @@ same area fraction under the impact point.
 
 Each fill is a resumable sweep of one drop per bed at --speed sqrt(g D_b), every bed reaching
 bed.packing_fraction = --packing within 0.002 by its own pour. Writes fill_depth.csv (one row
-per drop: fill, seed, pour friction, packing reached, final depth [m] and in D_b, stop time [s]) and
+per drop: fill, seed, pour friction, pour drag [1/s], packing reached, final depth [m] and in D_b, stop time [s]) and
 prints, per fill, the mean packing and final depth with standard errors over beds, and the deep fill's
 final depth over the default's (independent beds: the error of the ratio combines both).
 """
@@ -77,7 +77,8 @@ def main(argv=None) -> int:
         for r in sorted(runs, key=lambda r: r.config.bed.seed):
             s = r.summary
             rows.append({"fill": name, "fill_depth": r.config.bed.fill_depth, "seed": r.config.bed.seed,
-                         "pour_friction": r.config.bed.pour_friction, "packing_fraction": r.bed_stats["packing_fraction"],
+                         "pour_friction": r.config.bed.pour_friction, "pour_drag": r.config.bed.pour_drag,
+                         "packing_fraction": r.bed_stats["packing_fraction"],
                          "final_depth": s.final_depth, "final_depth/D_b": s.final_depth / d_b, "stop_time": s.stop_time})
         phi = np.array([r["packing_fraction"] for r in rows if r["fill"] == name])
         depth[name] = np.array([r["final_depth/D_b"] for r in rows if r["fill"] == name])
