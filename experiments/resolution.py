@@ -1,7 +1,7 @@
 """Resolution: does the 2D impact converge as the grains get finer, and how far is the default from the limit.
 
     python experiments/resolution.py [--ratios 5 8 12 16 24] [--sizes 5 12] [--seeds 1 2 3 4] [--speeds 6]
-        [--arms-at 16] [--skip SETTING ...] [--reuse DIR ...] [--set section.field=value ...]
+        [--arms-at 16] [--skip SETTING ...] [--reuse DIR ...] [--merge docs] [--set section.field=value ...]
         [--workers N | --scheduler ADDRESS] [--out experiments/output/resolution] [--plan] [--quick]
 
 grains-R: D_b fixed, grains d = D_b/R; size-R: grains fixed, D_b = R d (the scaling study's size control).
@@ -13,15 +13,15 @@ halved. A setting whose drops another study holds (--reuse experiments/output/sc
 size-12, gravity-1) runs in that folder and computes nothing again. Writes in --out: resolution.csv (each
 setting's numbers, errors over realizations), limits.csv (per quantity: power laws in both families,
 y = y_inf + A (d/D_b)^p with y_inf's 95 % interval, the default's distance), arms.csv, resolution.md and .png.
+--merge DIR adds DIR's rows (its resolution.csv, arms.csv) of the settings not run: one table from several runs.
 """
 
 import argparse
 import sys
 from pathlib import Path
 
-from resolution_study import ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, limits, plan_line, run_arms, stored_in
-from resolution_study.report import figure, markdown
-from scaling_laws.report import write_markdown
+from resolution_study import ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, merged, plan_line, run_arms, stored_in
+from resolution_study.report import write_report
 from scaling_laws.study import run_setting, setting_config, setting_name, write_csv
 
 from bed2d import Config
@@ -41,6 +41,7 @@ def main(argv=None) -> int:
     ap.add_argument("--arms-at", type=float, help=f"D_b/d of the arms {', '.join(ARMS)} (16, else the finest; 0: none)")
     ap.add_argument("--skip", nargs="+", default=[], metavar="SETTING", help="settings to leave out (see --plan)")
     ap.add_argument("--reuse", type=Path, nargs="+", default=[], metavar="DIR", help="another study's --out")
+    ap.add_argument("--merge", type=Path, metavar="DIR", help="keep DIR's rows of the settings not run")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--scheduler", help="a Dask scheduler address (instead of --workers)")
@@ -55,6 +56,8 @@ def main(argv=None) -> int:
     try:
         if any(r <= 1 for r in (*grains, *sizes)):
             raise ConfigError(f"--ratios/--sizes {' '.join(f'{r:g}' for r in (*grains, *sizes))}: each must be > 1")
+        if args.merge and not (args.merge / "resolution.csv").is_file():
+            raise ConfigError(f"--merge {args.merge}: must hold resolution.csv")
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
         spec = SweepSpec(seeds=(1, 2) if args.quick else tuple(args.seeds), speeds=3 if args.quick else args.speeds)
         settings = [(c, v) for c, values in ((GRAINS, grains), (SIZE, sizes)) for v in values]
@@ -69,8 +72,8 @@ def main(argv=None) -> int:
     def stored(name, cfg):  # the scaling study keeps the base (D_b/d = 8) under gravity-1
         return stored_in(cfg, spec, [d / n for d in args.reuse for n in (name, "gravity-1")])
 
-    lines, costs = zip(*(plan_line(name, cfg, spec, v == arms_at, stored(name, cfg))
-                         for name, (_, v, cfg) in configs.items())) if configs else ((), ())
+    lines, costs = zip(*(plan_line(name, cfg, spec, c is GRAINS and v == arms_at, stored(name, cfg))
+                         for name, (c, v, cfg) in configs.items())) if configs else ((), ())
     print("\n".join(lines) + f"\nin all about {sum(costs):.0f} default drops, "
           f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.1f} core-hours on pymunk")
     if args.plan:
@@ -85,15 +88,12 @@ def main(argv=None) -> int:
         if control is GRAINS and value == arms_at and runs:
             arm_rows += run_arms(name, runs, spec, args.out, **sweep)
             write_csv(args.out / "arms.csv", arm_rows)
-    fits = limits(rows, default_ratio := base.projectile.diameter / base.bed.grain_diameter)
-    write_csv(args.out / "limits.csv", fits)
-    text = markdown(rows, fits, arm_rows, " ".join(["python experiments/resolution.py", *(argv or sys.argv[1:])]),
-                    default_ratio)
-    write_markdown(args.out / "resolution.md", text)
-    path = figure(rows, args.out, default_ratio)
-    print(f"{text}\nwrote {args.out / 'resolution.csv'}, limits.csv, resolution.md, {path.name}")
+    if args.merge:
+        rows, arm_rows = merged(rows, arm_rows, args.merge)
+    command = " ".join(["python experiments/resolution.py", *(argv or sys.argv[1:])])
+    text = write_report(rows, arm_rows, args.out, command, base.projectile.diameter / base.bed.grain_diameter)
+    print(f"{text}\nwrote {args.out / 'resolution.csv'}, limits.csv, resolution.md, resolution.png")
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())

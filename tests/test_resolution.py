@@ -14,9 +14,9 @@ import pytest
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, limits, paired_depth_changes,  # noqa: E402
-                              stored_in)
-from scaling_laws.study import MIN_WIDTH_IN_DB, setting_config  # noqa: E402
+from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, limits, merged,  # noqa: E402
+                              paired_depth_changes, stored_in)
+from scaling_laws.study import MIN_WIDTH_IN_DB, read_rows, setting_config, write_csv  # noqa: E402
 
 from bed2d import Config  # noqa: E402
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, run_key  # noqa: E402
@@ -96,11 +96,27 @@ def test_the_plan_prints_every_setting_and_its_cost_and_bad_input_is_one_line(tm
     assert proc.returncode == 0 and names == ["grains-5", "grains-8", "grains-12", "grains-16", "grains-24",
                                               "size-5", "size-12"]
     assert "solver arms" in proc.stdout.splitlines()[3] and "core-hours" in proc.stdout.splitlines()[-1]
+    assert sum("solver arms" in line for line in proc.stdout.splitlines()) == 1   # the grains family's only
     assert not any(tmp_path.iterdir())   # the plan runs nothing
     for args, message in ((["--ratios", "1"], "--ratios/--sizes 1"), (["--skip", "grains-7"], "--skip grains-7"),
-                          (["--set", "bed.frction=1"], "bed.frction")):
+                          (["--set", "bed.frction=1"], "bed.frction"), (["--merge", str(tmp_path)], "--merge")):
         proc = subprocess.run([sys.executable, SCRIPT, "--plan", *args], capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr
+
+
+def test_merging_keeps_the_earlier_settings_that_were_not_run_again(tmp_path):
+    earlier = [{"family": "grains", "value": 5.0, "n_drops": 24, "final_depth/D_b": 2.1},
+               {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.5},
+               {"family": "size", "value": 5.0, "n_drops": 24, "final_depth/D_b": 2.2}]
+    write_csv(tmp_path / "resolution.csv", earlier)
+    write_csv(tmp_path / "arms.csv", [{"setting": "grains-8", "arm": "dt-half", "change": 0.01}])
+    new = [{"family": "size", "value": 12.0, "n_drops": 24, "final_depth/D_b": 2.9},
+           {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.6}]   # rerun: replaces the old
+    rows, arms = merged(new, [], tmp_path)
+    assert [(r["family"], r["value"], r["final_depth/D_b"]) for r in rows] == [
+        ("grains", 5, 2.1), ("grains", 8, 2.6), ("size", 5, 2.2), ("size", 12, 2.9)]
+    assert arms == read_rows(tmp_path / "arms.csv")
+    assert merged(new, [{"setting": "grains-8", "arm": "dt-half", "change": 0.02}], tmp_path)[1][0]["change"] == 0.02
 
 
 @pytest.mark.slow

@@ -3,7 +3,6 @@ own packing fraction, speed by speed."""
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -11,7 +10,7 @@ import numpy as np
 from scipy import stats
 
 from scaling_laws.report import _pm
-from scaling_laws.study import LAW_PARAMETERS
+from scaling_laws.study import LAW_PARAMETERS, read_rows
 
 from bed2d.analysis.trends import denser_bed_stops_shallower
 
@@ -29,19 +28,6 @@ def drop_rows(runs_by_setting: dict) -> list[dict]:
                          "final_depth/D_b": r.summary.final_depth / d_b,
                          "stop_time/T_c": r.summary.stop_time / math.sqrt(d_b / g)})
     return rows
-
-
-def read_rows(path: Path) -> list[dict]:
-    """The rows of a packing.csv or packing_drops.csv, numbers as numbers (empty cells left out)."""
-    def value(text: str):
-        for kind in (int, float):
-            try:
-                return kind(text)
-            except ValueError:
-                pass
-        return {"True": True, "False": False}.get(text, text)
-    with path.open() as fh:
-        return [{k: value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
 
 
 def merged(rows: list[dict], drops: list[dict], earlier: Path, names) -> tuple[list[dict], list[dict]]:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, stats
 
-from scaling_laws.study import CONTROLS, QUANTITIES, Control, fit_power_law, relative_cost
+from scaling_laws.study import CONTROLS, QUANTITIES, Control, fit_power_law, read_rows, relative_cost
 
 from bed2d import Config
 from bed2d.analysis.resampling import standard_error
@@ -164,3 +164,15 @@ def run_arms(setting: str, runs, spec: SweepSpec, out: Path, **sweep_kwargs) -> 
         rows += [{"setting": setting, "arm": arm, "speed/V_c": v, "change": m, "change_se": se, "n_beds": n}
                  for v, (m, se, n) in paired["by_speed"].items()]
     return rows
+
+
+def merged(rows: list[dict], arm_rows: list[dict], earlier: Path) -> tuple[list[dict], list[dict]]:
+    """rows and arm_rows with ``earlier``'s (a folder's resolution.csv and arms.csv, if any) of the settings
+    these do not hold, each family in order of D_b/d: settings run at different times, one table."""
+    new = {(r["family"], float(r["value"])) for r in rows}
+    rows = rows + [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in new]
+    order = [f.name for f in FAMILIES]
+    rows.sort(key=lambda r: (order.index(r["family"]), float(r["value"])))
+    armed = {a["setting"] for a in arm_rows}
+    old_arms = read_rows(earlier / "arms.csv") if (earlier / "arms.csv").is_file() else []
+    return rows, arm_rows + [a for a in old_arms if a["setting"] not in armed]

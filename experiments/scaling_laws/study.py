@@ -352,6 +352,19 @@ def write_csv(path: Path, rows: list[dict]) -> None:
             writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a CSV written by write_csv, numbers as numbers (empty cells left out)."""
+    def value(text: str):
+        for kind in (int, float):
+            try:
+                return kind(text)
+            except ValueError:
+                pass
+        return {"True": True, "False": False}.get(text, text)
+    with path.open() as fh:
+        return [{k: value(v) for k, v in r.items() if v != ""} for r in csv.DictReader(fh)]
+
+
 def check_controls(names) -> list[Control]:
     """The controls asked for, or a one-line error naming the unknown or unsupported one."""
     out = []
