@@ -1,26 +1,27 @@
 """Resolution: does the 2D impact converge as the grains get finer, and how far is the default from the limit.
 
-    python experiments/resolution.py [--ratios 5 8 12 16 24] [--sizes 5 12] [--seeds 1 2 3 4] [--speeds 6]
-        [--arms-at 16] [--skip SETTING ...] [--reuse DIR ...] [--merge docs] [--set section.field=value ...]
-        [--workers N | --scheduler ADDRESS] [--out experiments/output/resolution] [--plan] [--quick]
+    python experiments/resolution.py [--ratios 5 8 12 16 24] [--sizes 5 12] [--seeds 1 2 3 4] [--speeds 6] [--plan]
+        [--arms-at 16] [--arms iterations-x2 dt-half] [--skip SETTING ...] [--reuse DIR ...] [--merge docs] [--quick]
+        [--set section.field=value ...] [--workers N | --scheduler ADDRESS] [--out experiments/output/resolution]
 
 grains-R: D_b fixed, grains d = D_b/R; size-R: grains fixed, D_b = R d (the scaling study's size control).
 Each setting is a resumable sweep of --seeds x --speeds impact speeds from 0 to 7 sqrt(g D_b) in the
 scaling study's box (16 D_b wide, 2 D_b of grains below the deepest stop, deepened when a drop comes
 nearer), iterations by the rule (solver.iterations = "auto"). At D_b/d = --arms-at, the drops at every
-other speed (1.4, 4.2, 7) run again on the very same beds with twice the iterations and with dt
-halved. A setting whose drops another study holds (--reuse experiments/output/scaling: its size-5,
-size-12, gravity-1) runs in that folder and computes nothing again. Writes in --out: resolution.csv (each
-setting's numbers, errors over realizations), limits.csv (per quantity: power laws in both families,
-y = y_inf + A (d/D_b)^p with y_inf's 95 % interval, the default's distance), arms.csv, resolution.md and .png.
---merge DIR adds DIR's rows (its resolution.csv, arms.csv) of the settings not run: one table from several runs.
+other speed (1.4, 4.2, 7) run again on the very same beds with twice the iterations and with dt halved
+(--arms). A setting whose drops another study holds (--reuse experiments/output/scaling: its size-5,
+size-12, gravity-1) runs there and computes nothing again. Writes in --out: resolution.csv (each setting's
+numbers, errors over realizations), limits.csv (per quantity: power laws in both families, y = y_inf +
+A (d/D_b)^p with y_inf's 95 % interval, the default's distance), arms.csv, resolution.md and .png. --merge
+DIR adds DIR's rows (resolution.csv, arms.csv) of the settings and arms not run: one table from many runs.
 """
 
 import argparse
 import sys
 from pathlib import Path
 
-from resolution_study import ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, merged, plan_line, run_arms, stored_in
+from resolution_study import (ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, check_arguments, merged, plan_line, run_arms,
+                              stored_in)
 from resolution_study.report import write_report
 from scaling_laws.study import run_setting, setting_config, setting_name, write_csv
 
@@ -38,7 +39,8 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=float, nargs="+", help=f"D_b/d at fixed grains (default {SIZE.values})")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--speeds", type=int, default=6, help="impact speeds, 0 to 7 sqrt(g D_b)")
-    ap.add_argument("--arms-at", type=float, help=f"D_b/d of the arms {', '.join(ARMS)} (16, else the finest; 0: none)")
+    ap.add_argument("--arms-at", type=float, help="D_b/d of the solver arms (16, else the finest; 0: none)")
+    ap.add_argument("--arms", nargs="+", choices=list(ARMS), default=list(ARMS), help="which arms (default: both)")
     ap.add_argument("--skip", nargs="+", default=[], metavar="SETTING", help="settings to leave out (see --plan)")
     ap.add_argument("--reuse", type=Path, nargs="+", default=[], metavar="DIR", help="another study's --out")
     ap.add_argument("--merge", type=Path, metavar="DIR", help="keep DIR's rows of the settings not run")
@@ -54,10 +56,7 @@ def main(argv=None) -> int:
                      args.sizes or (SIZE.quick_values if args.quick else SIZE.values))
     arms_at = args.arms_at if args.arms_at is not None else (16.0 if 16.0 in grains else max(grains))
     try:
-        if any(r <= 1 for r in (*grains, *sizes)):
-            raise ConfigError(f"--ratios/--sizes {' '.join(f'{r:g}' for r in (*grains, *sizes))}: each must be > 1")
-        if args.merge and not (args.merge / "resolution.csv").is_file():
-            raise ConfigError(f"--merge {args.merge}: must hold resolution.csv")
+        check_arguments(grains, sizes, args.merge)
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
         spec = SweepSpec(seeds=(1, 2) if args.quick else tuple(args.seeds), speeds=3 if args.quick else args.speeds)
         settings = [(c, v) for c, values in ((GRAINS, grains), (SIZE, sizes)) for v in values]
@@ -71,8 +70,8 @@ def main(argv=None) -> int:
 
     def stored(name, cfg):  # the scaling study keeps the base (D_b/d = 8) under gravity-1
         return stored_in(cfg, spec, [d / n for d in args.reuse for n in (name, "gravity-1")])
-
-    lines, costs = zip(*(plan_line(name, cfg, spec, c is GRAINS and v == arms_at, stored(name, cfg))
+    n_arms = {name: len(args.arms) if c is GRAINS and v == arms_at else 0 for name, (c, v, _) in configs.items()}
+    lines, costs = zip(*(plan_line(name, cfg, spec, n_arms[name], stored(name, cfg))
                          for name, (c, v, cfg) in configs.items())) if configs else ((), ())
     print("\n".join(lines) + f"\nin all about {sum(costs):.0f} default drops, "
           f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.1f} core-hours on pymunk")
@@ -85,8 +84,8 @@ def main(argv=None) -> int:
         row, runs = run_setting(cfg, spec, stored(name, cfg) or args.out / name, options, not args.quick, **sweep)
         rows.append({"family": control.name, "value": value, "d/D_b": 1 / value, **row})
         write_csv(args.out / "resolution.csv", rows)   # after every setting: nothing lost on a crash
-        if control is GRAINS and value == arms_at and runs:
-            arm_rows += run_arms(name, runs, spec, args.out, **sweep)
+        if n_arms[name] and runs:
+            arm_rows += run_arms(name, runs, spec, args.out, args.arms, **sweep)
             write_csv(args.out / "arms.csv", arm_rows)
     if args.merge:
         rows, arm_rows = merged(rows, arm_rows, args.merge)

@@ -98,6 +98,11 @@ def test_the_plan_prints_every_setting_and_its_cost_and_bad_input_is_one_line(tm
     assert "solver arms" in proc.stdout.splitlines()[3] and "core-hours" in proc.stdout.splitlines()[-1]
     assert sum("solver arms" in line for line in proc.stdout.splitlines()) == 1   # the grains family's only
     assert not any(tmp_path.iterdir())   # the plan runs nothing
+    arms = [subprocess.run([sys.executable, SCRIPT, "--plan", "--ratios", "12", "--sizes", "12", "--arms-at", "12",
+                            *chosen], capture_output=True, text=True, timeout=60).stdout.splitlines()[0]
+            for chosen in ([], ["--arms", "iterations-x2"])]
+    both, one = (float(line.split("solver arms ")[1].split()[0]) for line in arms)
+    assert both == pytest.approx(2 * one, rel=0.01)   # one arm: half the arms' cost
     for args, message in ((["--ratios", "1"], "--ratios/--sizes 1"), (["--skip", "grains-7"], "--skip grains-7"),
                           (["--set", "bed.frction=1"], "bed.frction"), (["--merge", str(tmp_path)], "--merge")):
         proc = subprocess.run([sys.executable, SCRIPT, "--plan", *args], capture_output=True, text=True, timeout=60)
@@ -116,7 +121,10 @@ def test_merging_keeps_the_earlier_settings_that_were_not_run_again(tmp_path):
     assert [(r["family"], r["value"], r["final_depth/D_b"]) for r in rows] == [
         ("grains", 5, 2.1), ("grains", 8, 2.6), ("size", 5, 2.2), ("size", 12, 2.9)]
     assert arms == read_rows(tmp_path / "arms.csv")
-    assert merged(new, [{"setting": "grains-8", "arm": "dt-half", "change": 0.02}], tmp_path)[1][0]["change"] == 0.02
+    assert merged(new, [{"setting": "grains-8", "arm": "dt-half", "change": 0.02}], tmp_path)[1] == [
+        {"setting": "grains-8", "arm": "dt-half", "change": 0.02}]   # the arm run again replaces the old
+    other_arm = [{"setting": "grains-8", "arm": "iterations-x2", "change": 0.03}]
+    assert merged(new, other_arm, tmp_path)[1] == other_arm + read_rows(tmp_path / "arms.csv")   # both kept
 
 
 @pytest.mark.slow

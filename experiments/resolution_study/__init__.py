@@ -26,6 +26,7 @@ from bed2d import Config
 from bed2d.analysis.resampling import standard_error
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, heights_for_speeds, run_key, run_sweep
 from bed2d.sim.cache import share_beds
+from bed2d.spec import ConfigError
 
 
 def _grains(cfg: Config, x: float) -> Config:
@@ -40,13 +41,21 @@ FAMILIES = (GRAINS, SIZE)
 LIMIT_QUANTITIES = (*QUANTITIES, "law F0/(m g)", "law D_b/d1")
 ARMS = {"iterations-x2": lambda cfg: cfg.replace(solver={"iterations": 2 * cfg.drop_iterations}),
         "dt-half": lambda cfg: cfg.replace(solver={"dt": cfg.solver.dt / 2})}
-"""The solver against physics: the finest setting's drops again on its very same beds, each arm about
-twice a drop's cost."""
-ARM_COST = 2 + 2
+"""The solver against physics: the finest setting's drops again on its very same beds."""
+ARM_COST = 2
+"""An arm's drop against the rule's: about twice the cost (twice the iterations, or twice the steps)."""
 DEFAULT_DROP_SECONDS = 30.0
 """One core's wall time [s] of a default drop on pymunk, two drops at a time on 2 cores: the scaling study's
 rho_b/rho_g = 3 drops took 38 s in a 7.6 cm pile at 70 iterations (docs/scaling.md), 30 s scaled to the
 default's 7.2 cm and 60."""
+
+
+def check_arguments(grains, sizes, merge: Path | None) -> None:
+    """One-line errors (ConfigError) for the arguments no configuration rule covers."""
+    if any(r <= 1 for r in (*grains, *sizes)):
+        raise ConfigError(f"--ratios/--sizes {' '.join(f'{r:g}' for r in (*grains, *sizes))}: each must be > 1")
+    if merge and not (merge / "resolution.csv").is_file():
+        raise ConfigError(f"--merge {merge}: must hold resolution.csv")
 
 
 def arm_spec(spec: SweepSpec, cfg: Config) -> SweepSpec:
@@ -132,11 +141,11 @@ def paired_depth_changes(arm_runs, ref_runs) -> dict:
     return {"by_speed": changes, "largest": worst}
 
 
-def plan_line(name: str, cfg: Config, spec: SweepSpec, arms: bool, stored: Path | None) -> tuple[str, float]:
-    """--plan's line for one setting, and its cost in default drops (its arms' too)."""
+def plan_line(name: str, cfg: Config, spec: SweepSpec, arms: int, stored: Path | None) -> tuple[str, float]:
+    """--plan's line for one setting, and its cost in default drops (its ``arms`` solver arms' too)."""
     n = len(spec.configs(cfg))
     cost = relative_cost(cfg, Config()) * n
-    arm_cost = cost * ARM_COST * len(arm_spec(spec, cfg).configs(cfg)) / n if arms else 0.0
+    arm_cost = cost * ARM_COST * arms * len(arm_spec(spec, cfg).configs(cfg)) / n
     return (f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm of "
             f"{cfg.bed.grain_diameter * 1e3:.3g} mm grains, {cfg.drop_iterations} iterations, {n} drops, about "
             f"{cost:.3g} default drops" + (f", its solver arms {arm_cost:.3g} more" if arms else "")
@@ -150,13 +159,13 @@ def stored_in(cfg: Config, spec: SweepSpec, folders) -> Path | None:
     return next((f for f in folders if all((f / RUNS_DIR / k).is_dir() for k in keys)), None)
 
 
-def run_arms(setting: str, runs, spec: SweepSpec, out: Path, **sweep_kwargs) -> list[dict]:
-    """Each arm of ARMS on the very beds of ``runs`` (one setting's drops at the rule's settings), at the
-    speeds of :func:`arm_spec`: the paired change of the final depth at each speed."""
+def run_arms(setting: str, runs, spec: SweepSpec, out: Path, arms=tuple(ARMS), **sweep_kwargs) -> list[dict]:
+    """Each arm of ``arms`` (names in ARMS) on the very beds of ``runs`` (one setting's drops at the rule's
+    settings), at the speeds of :func:`arm_spec`: the paired change of the final depth at each speed."""
     swept = runs[0].config   # the setting as its sweep ran, deepened or not (the sweep sets seed and height)
     rows, spec = [], arm_spec(spec, swept)
-    for arm, change in ARMS.items():
-        cfg = change(swept)
+    for arm in arms:
+        cfg = ARMS[arm](swept)
         beds = out / "beds" / f"{setting}-{arm}"
         share_beds(spec.configs(cfg), swept.solver, beds)
         sweep = run_sweep(cfg, spec, out / f"{setting}-{arm}", cache_dir=beds, **sweep_kwargs)
@@ -173,6 +182,6 @@ def merged(rows: list[dict], arm_rows: list[dict], earlier: Path) -> tuple[list[
     rows = rows + [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in new]
     order = [f.name for f in FAMILIES]
     rows.sort(key=lambda r: (order.index(r["family"]), float(r["value"])))
-    armed = {a["setting"] for a in arm_rows}
+    armed = {(a["setting"], a["arm"]) for a in arm_rows}
     old_arms = read_rows(earlier / "arms.csv") if (earlier / "arms.csv").is_file() else []
-    return rows, arm_rows + [a for a in old_arms if a["setting"] not in armed]
+    return rows, arm_rows + [a for a in old_arms if (a["setting"], a["arm"]) not in armed]
