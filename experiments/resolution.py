@@ -12,16 +12,16 @@ other speed (1.4, 4.2, 7) run again on the very same beds with twice the iterati
 (--arms). A setting whose drops another study holds (--reuse experiments/output/scaling: its size-5,
 size-12, gravity-1) runs there and computes nothing again. Writes in --out: resolution.csv (each setting's
 numbers, errors over realizations), limits.csv (per quantity: power laws in both families, y = y_inf +
-A (d/D_b)^p with y_inf's 95 % interval, the default's distance), arms.csv, resolution.md and .png. --merge
-DIR adds DIR's rows (resolution.csv, arms.csv) of the settings and arms not run: one table from many runs.
+A (d/D_b)^p with y_inf's 95 % interval, the default's distance), resolution_arms.csv, resolution.md, .png. --merge
+DIR adds DIR's rows (resolution.csv, resolution_arms.csv) of the settings and arms not run: one table from many runs.
 """
 
 import argparse
 import sys
 from pathlib import Path
 
-from resolution_study import (ARMS, DEFAULT_DROP_SECONDS, GRAINS, SIZE, check_arguments, merged, plan_line, run_arms,
-                              stored_in)
+from resolution_study import (ARMS, ARMS_CSV, DEFAULT_DROP_SECONDS, GRAINS, SIZE, check_arguments, merged, plan_line,
+                              run_arms, stored_in)
 from resolution_study.report import write_report
 from scaling_laws.study import run_setting, setting_config, setting_name, write_csv
 
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
         write_csv(args.out / "resolution.csv", rows)   # after every setting: nothing lost on a crash
         if n_arms[name] and runs:
             arm_rows += run_arms(name, runs, spec, args.out, args.arms, **sweep)
-            write_csv(args.out / "arms.csv", arm_rows)
+            write_csv(args.out / ARMS_CSV, arm_rows)
     if args.merge:
         rows, arm_rows = merged(rows, arm_rows, args.merge)
     command = " ".join(["python experiments/resolution.py", *(argv or sys.argv[1:])])

@@ -114,17 +114,17 @@ def test_merging_keeps_the_earlier_settings_that_were_not_run_again(tmp_path):
                {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.5},
                {"family": "size", "value": 5.0, "n_drops": 24, "final_depth/D_b": 2.2}]
     write_csv(tmp_path / "resolution.csv", earlier)
-    write_csv(tmp_path / "arms.csv", [{"setting": "grains-8", "arm": "dt-half", "change": 0.01}])
+    write_csv(tmp_path / "resolution_arms.csv", [{"setting": "grains-8", "arm": "dt-half", "change": 0.01}])
     new = [{"family": "size", "value": 12.0, "n_drops": 24, "final_depth/D_b": 2.9},
            {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.6}]   # rerun: replaces the old
     rows, arms = merged(new, [], tmp_path)
     assert [(r["family"], r["value"], r["final_depth/D_b"]) for r in rows] == [
         ("grains", 5, 2.1), ("grains", 8, 2.6), ("size", 5, 2.2), ("size", 12, 2.9)]
-    assert arms == read_rows(tmp_path / "arms.csv")
+    assert arms == read_rows(tmp_path / "resolution_arms.csv")
     assert merged(new, [{"setting": "grains-8", "arm": "dt-half", "change": 0.02}], tmp_path)[1] == [
         {"setting": "grains-8", "arm": "dt-half", "change": 0.02}]   # the arm run again replaces the old
     other_arm = [{"setting": "grains-8", "arm": "iterations-x2", "change": 0.03}]
-    assert merged(new, other_arm, tmp_path)[1] == other_arm + read_rows(tmp_path / "arms.csv")   # both kept
+    assert merged(new, other_arm, tmp_path)[1] == other_arm + read_rows(tmp_path / "resolution_arms.csv")   # both kept
 
 
 @pytest.mark.slow
@@ -142,7 +142,7 @@ def test_the_quick_study_writes_every_setting_its_limits_and_its_arms(tmp_path, 
     assert counts == sorted(counts) and counts[-1] > 2 * counts[0]   # finer grains in the same box
     fits = {f["quantity"]: f for f in csv.DictReader((tmp_path / "limits.csv").open())}
     assert math.isfinite(float(fits["final_depth/D_b"]["grains exponent"]))
-    arms = list(csv.DictReader((tmp_path / "arms.csv").open()))
+    arms = list(csv.DictReader((tmp_path / "resolution_arms.csv").open()))
     assert {a["arm"] for a in arms} == {"iterations-x2", "dt-half"}
     assert {a["setting"] for a in arms} == {f"grains-{max(GRAINS.quick_values):g}"}
     assert all(int(a["n_beds"]) == 2 and math.isfinite(float(a["change"])) for a in arms)

@@ -42,6 +42,8 @@ LIMIT_QUANTITIES = (*QUANTITIES, "law F0/(m g)", "law D_b/d1")
 ARMS = {"iterations-x2": lambda cfg: cfg.replace(solver={"iterations": 2 * cfg.drop_iterations}),
         "dt-half": lambda cfg: cfg.replace(solver={"dt": cfg.solver.dt / 2})}
 """The solver against physics: the finest setting's drops again on its very same beds."""
+ARMS_CSV = "resolution_arms.csv"
+"""The arms' paired changes, beside resolution.csv."""
 ARM_COST = 2
 """An arm's drop against the rule's: about twice the cost (twice the iterations, or twice the steps)."""
 DEFAULT_DROP_SECONDS = 30.0
@@ -176,12 +178,12 @@ def run_arms(setting: str, runs, spec: SweepSpec, out: Path, arms=tuple(ARMS), *
 
 
 def merged(rows: list[dict], arm_rows: list[dict], earlier: Path) -> tuple[list[dict], list[dict]]:
-    """rows and arm_rows with ``earlier``'s (a folder's resolution.csv and arms.csv, if any) of the settings
+    """rows and arm_rows with ``earlier``'s (a folder's resolution.csv and resolution_arms.csv, if any) of the settings
     these do not hold, each family in order of D_b/d: settings run at different times, one table."""
     new = {(r["family"], float(r["value"])) for r in rows}
     rows = rows + [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in new]
     order = [f.name for f in FAMILIES]
     rows.sort(key=lambda r: (order.index(r["family"]), float(r["value"])))
     armed = {(a["setting"], a["arm"]) for a in arm_rows}
-    old_arms = read_rows(earlier / "arms.csv") if (earlier / "arms.csv").is_file() else []
+    old_arms = read_rows(earlier / ARMS_CSV) if (earlier / ARMS_CSV).is_file() else []
     return rows, arm_rows + [a for a in old_arms if (a["setting"], a["arm"]) not in armed]
