@@ -94,5 +94,6 @@ def main(argv=None) -> int:
     print(f"{text}\nwrote {args.out / 'resolution.csv'}, limits.csv, resolution.md, resolution.png")
     return 0
 
+
 if __name__ == "__main__":
     sys.exit(main())
