@@ -20,7 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from resolution_study import (ARMS, ARMS_CSV, DEFAULT_DROP_SECONDS, GRAINS, SIZE, check_arguments, merged, plan_line,
+from resolution_study import (ARMS, ARMS_CSV, DEFAULT_DROP_SECONDS, GRAINS, SIZE, check_arguments, kept, plan_line,
                               run_arms, stored_in)
 from resolution_study.report import write_report
 from scaling_laws.study import run_setting, setting_config, setting_name, write_csv
@@ -79,7 +79,8 @@ def main(argv=None) -> int:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     sweep = {"workers": args.workers, "scheduler": args.scheduler, "progress": Progress(quiet=args.quick)}
-    rows, arm_rows = [], []
+    rows, arm_rows = kept(args.merge, [(c.name, v) for c, v, _ in configs.values()],
+                          [(n, a) for n in configs if n_arms[n] for a in args.arms]) if args.merge else ([], [])
     for name, (control, value, cfg) in configs.items():
         row, runs = run_setting(cfg, spec, stored(name, cfg) or args.out / name, options, not args.quick, **sweep)
         rows.append({"family": control.name, "value": value, "d/D_b": 1 / value, **row})
@@ -87,8 +88,6 @@ def main(argv=None) -> int:
         if n_arms[name] and runs:
             arm_rows += run_arms(name, runs, spec, args.out, args.arms, **sweep)
             write_csv(args.out / ARMS_CSV, arm_rows)
-    if args.merge:
-        rows, arm_rows = merged(rows, arm_rows, args.merge)
     command = " ".join(["python experiments/resolution.py", *(argv or sys.argv[1:])])
     text = write_report(rows, arm_rows, args.out, command, base.projectile.diameter / base.bed.grain_diameter)
     print(f"{text}\nwrote {args.out / 'resolution.csv'}, limits.csv, resolution.md, resolution.png")

@@ -14,9 +14,9 @@ import pytest
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, limits, merged,  # noqa: E402
+from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, in_order, kept, limits,  # noqa: E402
                               paired_depth_changes, stored_in)
-from scaling_laws.study import MIN_WIDTH_IN_DB, read_rows, setting_config, write_csv  # noqa: E402
+from scaling_laws.study import MIN_WIDTH_IN_DB, setting_config, write_csv  # noqa: E402
 
 from bed2d import Config  # noqa: E402
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, run_key  # noqa: E402
@@ -109,22 +109,22 @@ def test_the_plan_prints_every_setting_and_its_cost_and_bad_input_is_one_line(tm
         assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and message in proc.stderr
 
 
-def test_merging_keeps_the_earlier_settings_that_were_not_run_again(tmp_path):
+def test_merging_keeps_the_earlier_settings_and_arms_that_do_not_run_again(tmp_path):
     earlier = [{"family": "grains", "value": 5.0, "n_drops": 24, "final_depth/D_b": 2.1},
                {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.5},
                {"family": "size", "value": 5.0, "n_drops": 24, "final_depth/D_b": 2.2}]
     write_csv(tmp_path / "resolution.csv", earlier)
-    write_csv(tmp_path / "resolution_arms.csv", [{"setting": "grains-8", "arm": "dt-half", "change": 0.01}])
-    new = [{"family": "size", "value": 12.0, "n_drops": 24, "final_depth/D_b": 2.9},
-           {"family": "grains", "value": 8.0, "n_drops": 24, "final_depth/D_b": 2.6}]   # rerun: replaces the old
-    rows, arms = merged(new, [], tmp_path)
-    assert [(r["family"], r["value"], r["final_depth/D_b"]) for r in rows] == [
-        ("grains", 5, 2.1), ("grains", 8, 2.6), ("size", 5, 2.2), ("size", 12, 2.9)]
-    assert arms == read_rows(tmp_path / "resolution_arms.csv")
-    assert merged(new, [{"setting": "grains-8", "arm": "dt-half", "change": 0.02}], tmp_path)[1] == [
-        {"setting": "grains-8", "arm": "dt-half", "change": 0.02}]   # the arm run again replaces the old
-    other_arm = [{"setting": "grains-8", "arm": "iterations-x2", "change": 0.03}]
-    assert merged(new, other_arm, tmp_path)[1] == other_arm + read_rows(tmp_path / "resolution_arms.csv")   # both kept
+    arms = [{"setting": "grains-8", "arm": "dt-half", "change": 0.01},
+            {"setting": "grains-8", "arm": "iterations-x2", "change": 0.02}]
+    write_csv(tmp_path / "resolution_arms.csv", arms)
+    rows, kept_arms = kept(tmp_path, [("grains", 8.0), ("size", 12.0)], [("grains-8", "dt-half")])
+    assert [(r["family"], r["value"]) for r in rows] == [("grains", 5), ("size", 5)]   # grains-8 runs again
+    assert kept_arms == [arms[1]]   # the other arm of the same setting is kept
+    assert kept(tmp_path, [], [])[1] == arms and (tmp_path / "resolution.csv").is_file()
+    (tmp_path / "resolution_arms.csv").unlink()
+    assert kept(tmp_path, [], [])[1] == []   # no arms table: none kept
+    new = [{"family": "size", "value": 12.0}, {"family": "grains", "value": 12.0}, {"family": "grains", "value": 5}]
+    assert [(r["family"], r["value"]) for r in in_order(new)] == [("grains", 5), ("grains", 12.0), ("size", 12.0)]
 
 
 @pytest.mark.slow
@@ -147,3 +147,12 @@ def test_the_quick_study_writes_every_setting_its_limits_and_its_arms(tmp_path, 
     assert {a["setting"] for a in arms} == {f"grains-{max(GRAINS.quick_values):g}"}
     assert all(int(a["n_beds"]) == 2 and math.isfinite(float(a["change"])) for a in arms)
     assert (tmp_path / "resolution.png").exists() and "| grains | 4 |" in (tmp_path / "resolution.md").read_text()
+    # one setting and one arm again, merged into the very folder: the table comes back whole and unchanged
+    table, arms_table = ((tmp_path / f).read_text() for f in ("resolution.csv", "resolution_arms.csv"))
+    finest = f"{max(GRAINS.quick_values):g}"
+    again = subprocess.run([sys.executable, SCRIPT, "--quick", "--ratios", finest, "--sizes", f"{SIZE.quick_values[0]:g}",
+                            "--skip", f"size-{SIZE.quick_values[0]:g}", "--arms", "dt-half", "--merge", str(tmp_path),
+                            "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (tmp_path / "resolution.csv").read_text() == table
+    assert sorted((tmp_path / "resolution_arms.csv").read_text().splitlines()) == sorted(arms_table.splitlines())

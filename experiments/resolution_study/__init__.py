@@ -177,13 +177,17 @@ def run_arms(setting: str, runs, spec: SweepSpec, out: Path, arms=tuple(ARMS), *
     return rows
 
 
-def merged(rows: list[dict], arm_rows: list[dict], earlier: Path) -> tuple[list[dict], list[dict]]:
-    """rows and arm_rows with ``earlier``'s (a folder's resolution.csv and resolution_arms.csv, if any) of the settings
-    these do not hold, each family in order of D_b/d: settings run at different times, one table."""
-    new = {(r["family"], float(r["value"])) for r in rows}
-    rows = rows + [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in new]
-    order = [f.name for f in FAMILIES]
-    rows.sort(key=lambda r: (order.index(r["family"]), float(r["value"])))
-    armed = {(a["setting"], a["arm"]) for a in arm_rows}
+def kept(earlier: Path, settings, arms) -> tuple[list[dict], list[dict]]:
+    """``earlier``'s rows (a folder's resolution.csv and resolution_arms.csv, if any) but those of the
+    ``settings`` ((family, D_b/d) pairs) and ``arms`` ((setting, arm) pairs) about to run again: settings run
+    at different times, one table. Read before the run, so that --merge and --out may name one folder."""
+    runs_again = {(family, float(value)) for family, value in settings}
+    rows = [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in runs_again]
     old_arms = read_rows(earlier / ARMS_CSV) if (earlier / ARMS_CSV).is_file() else []
-    return rows, arm_rows + [a for a in old_arms if (a["setting"], a["arm"]) not in armed]
+    return rows, [a for a in old_arms if (a["setting"], a["arm"]) not in set(arms)]
+
+
+def in_order(rows: list[dict]) -> list[dict]:
+    """The settings' rows family by family (FAMILIES' order), each in order of D_b/d."""
+    order = [f.name for f in FAMILIES]
+    return sorted(rows, key=lambda r: (order.index(r["family"]), float(r["value"])))

@@ -10,7 +10,7 @@ import numpy as np
 from scaling_laws.report import _pm, write_markdown
 from scaling_laws.study import write_csv
 
-from . import ARMS_CSV, FAMILIES, GRAINS, fit_saturating, limits
+from . import ARMS_CSV, FAMILIES, GRAINS, fit_saturating, in_order, limits
 
 SHOWN = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b", "stop_time/T_c", "law F0/(m g)", "law D_b/d1")
 
@@ -31,6 +31,7 @@ def _pct(x: float) -> str:
 def write_report(rows: list[dict], arms: list[dict], out: Path, command: str, default_ratio: float) -> str:
     """Every setting's row and the arms' (resolution.csv, resolution_arms.csv), each quantity's limit (limits.csv), the
     table (resolution.md) and the figure (resolution.png) in ``out``; returns the table."""
+    rows = in_order(rows)
     fits = limits(rows, default_ratio)
     write_csv(out / "resolution.csv", rows)
     if arms:
