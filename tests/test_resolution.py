@@ -150,9 +150,10 @@ def test_the_quick_study_writes_every_setting_its_limits_and_its_arms(tmp_path, 
     # one setting and one arm again, merged into the very folder: the table comes back whole and unchanged
     table, arms_table = ((tmp_path / f).read_text() for f in ("resolution.csv", "resolution_arms.csv"))
     finest = f"{max(GRAINS.quick_values):g}"
-    again = subprocess.run([sys.executable, SCRIPT, "--quick", "--ratios", finest, "--sizes", f"{SIZE.quick_values[0]:g}",
-                            "--skip", f"size-{SIZE.quick_values[0]:g}", "--arms", "dt-half", "--merge", str(tmp_path),
-                            "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
+    size = f"{SIZE.quick_values[0]:g}"
+    again = subprocess.run([sys.executable, SCRIPT, "--quick", "--ratios", finest, "--sizes", size, "--skip",
+                            f"size-{size}", "--arms", "dt-half", "--merge", str(tmp_path), "--out", str(tmp_path)],
+                           capture_output=True, text=True, env=env, timeout=600)
     assert again.returncode == 0, again.stderr[-2000:]
     assert (tmp_path / "resolution.csv").read_text() == table
     assert sorted((tmp_path / "resolution_arms.csv").read_text().splitlines()) == sorted(arms_table.splitlines())
