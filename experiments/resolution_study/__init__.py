@@ -181,10 +181,10 @@ def kept(earlier: Path, settings, arms) -> tuple[list[dict], list[dict]]:
     """``earlier``'s rows (a folder's resolution.csv and resolution_arms.csv, if any) but those of the
     ``settings`` ((family, D_b/d) pairs) and ``arms`` ((setting, arm) pairs) about to run again: settings run
     at different times, one table. Read before the run, so that --merge and --out may name one folder."""
-    runs_again = {(family, float(value)) for family, value in settings}
+    runs_again, arms_again = {(family, float(value)) for family, value in settings}, set(arms)
     rows = [r for r in read_rows(earlier / "resolution.csv") if (r["family"], float(r["value"])) not in runs_again]
     old_arms = read_rows(earlier / ARMS_CSV) if (earlier / ARMS_CSV).is_file() else []
-    return rows, [a for a in old_arms if (a["setting"], a["arm"]) not in set(arms)]
+    return rows, [a for a in old_arms if (a["setting"], a["arm"]) not in arms_again]
 
 
 def in_order(rows: list[dict]) -> list[dict]:
