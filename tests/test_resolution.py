@@ -47,7 +47,7 @@ def test_the_saturating_form_recovers_its_limit_with_an_interval_that_holds_it()
     rows = [{"family": "grains", "value": r, "n_drops": 24, "n_beds": 4, "final_depth/D_b": y,
              "final_depth/D_b_se": 0.01} for r, y in zip(ratio, truth)]
     row = {f["quantity"]: f for f in limits(rows, 8.0)}["final_depth/D_b"]
-    assert row["y_inf"] == pytest.approx(1.8, abs=1e-3)
+    assert row["y_inf"] == pytest.approx(1.8, abs=1e-3) and row["y_inf_ci95_low"] < 1.8 < row["y_inf_ci95_high"]
     assert row["default_from_limit"] == pytest.approx((1.8 - 4.0 / 8 ** 1.5) / 1.8 - 1, abs=1e-3)
     assert row["grains exponent"] > 0 and math.isnan(row["size exponent"])   # no size rows
     rows += [{"family": "size", "value": r, "n_drops": 24, "n_beds": 4, "final_depth/D_b": 1.0 * r ** 0.3,
@@ -141,7 +141,10 @@ def test_the_quick_study_writes_every_setting_its_limits_and_its_arms(tmp_path, 
     counts = [int(r["n_grains"]) for r in rows if r["family"] == "grains"]
     assert counts == sorted(counts) and counts[-1] > 2 * counts[0]   # finer grains in the same box
     fits = {f["quantity"]: f for f in csv.DictReader((tmp_path / "limits.csv").open())}
-    assert math.isfinite(float(fits["final_depth/D_b"]["grains exponent"]))
+    depth = fits["final_depth/D_b"]
+    assert math.isfinite(float(depth["grains exponent"]))
+    low, high = float(depth["grains exponent_ci95_low"]), float(depth["grains exponent_ci95_high"])
+    assert low < float(depth["grains exponent"]) < high   # numbers, as the scaling study's exponents.csv
     arms = list(csv.DictReader((tmp_path / "resolution_arms.csv").open()))
     assert {a["arm"] for a in arms} == {"iterations-x2", "dt-half"}
     assert {a["setting"] for a in arms} == {f"grains-{max(GRAINS.quick_values):g}"}

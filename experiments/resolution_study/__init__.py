@@ -114,12 +114,13 @@ def limits(rows: list[dict], default_ratio: float) -> list[dict]:
             law = fit_power_law(ratio, y, se, sum(r["n_drops"] for r in mine),
                                 error_dof=min((r["n_beds"] for r in mine), default=2) - 1)
             row[f"{family.name} exponent"] = law.exponent if law else math.nan
-            row[f"{family.name} exponent_ci95"] = law.ci95 if law else (math.nan, math.nan)
+            row[f"{family.name} exponent_ci95_low"], row[f"{family.name} exponent_ci95_high"] = (
+                (float(law.ci95[0]), float(law.ci95[1])) if law else (math.nan, math.nan))
             if family is not GRAINS:
                 continue
             sat = fit_saturating(1 / np.asarray(ratio), y, se)
             row["y_inf"] = sat["y_inf"] if sat else math.nan
-            row["y_inf_ci95"] = sat["ci95"] if sat else (math.nan, math.nan)
+            row["y_inf_ci95_low"], row["y_inf_ci95_high"] = sat["ci95"] if sat else (math.nan, math.nan)
             row["p"], row["reduced_chi2"] = (sat["p"], sat["reduced_chi2"]) if sat else (math.nan, math.nan)
             at_default = [v for v, r in zip(y, ratio) if math.isclose(r, default_ratio)]
             row["default"] = at_default[0] if at_default else math.nan

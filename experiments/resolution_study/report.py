@@ -15,8 +15,8 @@ from . import ARMS_CSV, FAMILIES, GRAINS, fit_saturating, in_order, limits
 SHOWN = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b", "stop_time/T_c", "law F0/(m g)", "law D_b/d1")
 
 
-def _interval(pair) -> str:
-    lo, hi = pair
+def _interval(row: dict, key: str) -> str:
+    lo, hi = row[f"{key}_ci95_low"], row[f"{key}_ci95_high"]
     return f" [{lo:.3g}, {hi:.3g}]" if math.isfinite(lo) and math.isfinite(hi) else ""
 
 
@@ -62,9 +62,9 @@ def markdown(rows: list[dict], fits: list[dict], arms: list[dict], command: str,
               "| quantity | y_inf [95 %] | p | default | default / y_inf - 1 | b, grains [95 %] | b, size [95 %] |",
               "|---|---|---|---|---|---|---|"]
     for f in fits:
-        lines.append(f"| {f['quantity']} | {_num(f['y_inf'])}{_interval(f['y_inf_ci95'])} | {_num(f['p'], '.2g')} | "
+        lines.append(f"| {f['quantity']} | {_num(f['y_inf'])}{_interval(f, 'y_inf')} | {_num(f['p'], '.2g')} | "
                      f"{_num(f['default'])} | {_pct(f['default_from_limit'])} | "
-                     + " | ".join(f"{_num(f[f'{m.name} exponent'], '.2f')}{_interval(f[f'{m.name} exponent_ci95'])}"
+                     + " | ".join(f"{_num(f[f'{m.name} exponent'], '.2f')}{_interval(f, f'{m.name} exponent')}"
                                   for m in FAMILIES) + " |")
     if arms:
         lines += ["", "The solver against physics: the final depth of each arm's drop over the same drop on the "
