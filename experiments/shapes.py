@@ -2,7 +2,7 @@
 
     python experiments/shapes.py [--settings disk nose-30 ...] [--seeds 1 2 3 4] [--speeds 6]
         [--set section.field=value ...] [--workers N | --scheduler ADDRESS] [--out experiments/output/shapes]
-        [--plan] [--quick]
+        [--merge DIR] [--plan] [--quick]
 
 Every shape W = D_b wide with the disk's mass per width (projectile.mass = 'disk'). First rotation fixed:
 the disk, noses of half-angle 15, 30, 45 and 60 degrees, a square and a plate of aspect 0.25; then the
@@ -11,7 +11,8 @@ noses free to turn, released upright and tilted by 5 degrees. Each setting is a 
 shapes.csv (each setting's final depth, stop time, d1, k/m, C, kappa, the closed law's terms and its
 out-of-sample closure, with errors over bed realizations; for the free ones the turn and drift at
 the top speed and the fraction of drops that turned past 10 degrees) and shapes.png (the numbers
-against shape, and the free noses' turn against depth). --plan prints each setting's cost.
+against shape, and the free noses' turn against depth). --plan prints each setting's cost. --merge DIR
+adds DIR's shapes.csv rows of the settings not run: one table from many runs.
 """
 
 import argparse
@@ -19,7 +20,7 @@ import sys
 from pathlib import Path
 
 from scaling_laws.study import write_csv
-from shape_study import QUICK, SETTINGS, figure, plan_line, run, setting
+from shape_study import QUICK, SETTINGS, figure, in_order, kept, plan_line, run, setting
 
 from bed2d import Config
 from bed2d.analysis import AnalysisOptions
@@ -39,6 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--scheduler", help="a Dask scheduler address (instead of --workers)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/shapes"))
+    ap.add_argument("--merge", type=Path, metavar="DIR", help="keep DIR's rows of the settings not run")
     ap.add_argument("--plan", action="store_true", help="print the settings and their estimated cost only")
     ap.add_argument("--quick", action="store_true", help="the small bed, 4 shapes, 2 seeds, 3 speeds (not results)")
     args = ap.parse_args(argv)
@@ -47,6 +49,8 @@ def main(argv=None) -> int:
     try:
         if unknown := [n for n in names if n not in SETTINGS]:
             raise ConfigError(f"--settings {' '.join(unknown)}: unknown (known: {', '.join(SETTINGS)})")
+        if args.merge and not (args.merge / "shapes.csv").is_file():
+            raise ConfigError(f"--merge {args.merge}: must hold shapes.csv")
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
         spec = SweepSpec(seeds=(1, 2) if args.quick else tuple(args.seeds), speeds=3 if args.quick else args.speeds)
         configs = {n: setting(base, n, spec.max_speed, box_rules=not args.quick) for n in names}
@@ -59,10 +63,11 @@ def main(argv=None) -> int:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     sweep = {"workers": args.workers, "scheduler": args.scheduler, "progress": Progress(quiet=args.quick)}
-    rows, runs_by_setting = [], {}
+    rows = kept(args.merge, names) if args.merge else []
+    runs_by_setting = {}
     for name, cfg in configs.items():
         row, runs_by_setting[name] = run(name, cfg, spec, args.out, options, not args.quick, **sweep)
-        rows.append(row)
+        rows = in_order([*rows, row])
         write_csv(args.out / "shapes.csv", rows)   # after every setting: nothing lost on a crash
     path = figure(rows, {n: r for n, r in runs_by_setting.items() if r}, args.out)
     for r in rows:

@@ -201,6 +201,9 @@ def test_the_shape_study_plans_every_shape_and_refuses_an_unknown_one(tmp_path):
     proc = subprocess.run([sys.executable, script, "--plan", "--settings", "cone"], capture_output=True, text=True,
                           timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--settings cone: unknown" in proc.stderr
+    proc = subprocess.run([sys.executable, script, "--plan", "--merge", str(tmp_path)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "must hold shapes.csv" in proc.stderr
 
 
 @pytest.mark.slow
@@ -216,3 +219,10 @@ def test_the_quick_shape_study_fixes_or_frees_the_turn_as_asked(tmp_path, cache_
     assert all(float(rows[n]["rotation/deg"]) == 0 for n in ("disk", "nose-30", "plate"))   # rotation fixed
     assert float(rows["nose-30-free-tilt-5"]["rotation/deg"]) > 0 and rows["nose-30"]["half_angle"] == "30"
     assert float(rows["nose-30"]["final_depth/D_b"]) > float(rows["plate"]["final_depth/D_b"])
+    # one setting again, merged into the very folder: the table comes back whole, in order and unchanged
+    table = (tmp_path / "shapes.csv").read_text()
+    again = subprocess.run([sys.executable, str(EXPERIMENTS / "shapes.py"), "--quick", "--settings", "nose-30",
+                            "--merge", str(tmp_path), "--out", str(tmp_path)], capture_output=True, text=True,
+                           env=env, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (tmp_path / "shapes.csv").read_text() == table

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scaling_laws.study import Control, relative_cost, run_setting, setting_config
+from scaling_laws.study import Control, read_rows, relative_cost, run_setting, setting_config
 
 from bed2d import Config
 from bed2d.analysis import mean_over_realizations
@@ -57,6 +57,18 @@ def run(name: str, cfg: Config, spec: SweepSpec, out: Path, options, box_rules: 
                                                                    [r.config.bed.seed for r in at_top])
         row["turned_fraction"] = float(np.mean([abs(r.summary.rotation) > TURNED for r in runs]))
     return row, runs
+
+
+def kept(earlier: Path, names) -> list[dict]:
+    """``earlier``'s rows (a folder's shapes.csv) but those of the settings ``names`` about to run again:
+    settings run at different times, one table. Read before the run, so --merge and --out may name one folder."""
+    return [r for r in read_rows(earlier / "shapes.csv") if r["setting"] not in set(names)]
+
+
+def in_order(rows: list[dict]) -> list[dict]:
+    """The rows in SETTINGS' order: the fixed shapes, then the free noses."""
+    order = list(SETTINGS)
+    return sorted(rows, key=lambda r: order.index(r["setting"]))
 
 
 def turn_against_depth(runs, width: float) -> list[tuple[float, np.ndarray, np.ndarray]]:
