@@ -1,4 +1,5 @@
-"""Progress of long steps: a tqdm bar on a terminal, plain log lines otherwise, nothing when quiet."""
+"""Progress of long steps: a tqdm bar on a terminal, plain log lines (with the time left at the mean rate so far)
+otherwise, nothing when quiet."""
 
 from __future__ import annotations
 
@@ -40,8 +41,10 @@ class Progress:
             now = time.monotonic()
             if now - p["last"] >= LOG_EVERY_S:
                 p["last"] = now
-                print(f"{p['label']}: {p['done']}/{p['total']} {p['unit']} "
-                      f"({now - p['t0']:.0f} s)", file=self.stream, flush=True)
+                elapsed, done = now - p["t0"], p["done"]
+                left = f", about {elapsed / done * (p['total'] - done):.0f} s left" if 0 < done < p["total"] else ""
+                print(f"{p['label']}: {done}/{p['total']} {p['unit']} ({elapsed:.0f} s{left})",
+                      file=self.stream, flush=True)
 
     def close(self) -> None:
         if self._bar is not None:

@@ -56,6 +56,21 @@ def test_plain_progress_line_every_interval(monkeypatch):
     p.close()
     lines = out.getvalue().splitlines()
     assert lines[0] == "settling 116 grains: started"
-    assert re.fullmatch(r"settling 116 grains: 100/300 step \(\d+ s\)", lines[1]), lines
-    assert re.fullmatch(r"settling 116 grains: 200/300 step \(\d+ s\)", lines[2]), lines
+    assert re.fullmatch(r"settling 116 grains: 100/300 step \(\d+ s, about \d+ s left\)", lines[1]), lines
+    assert re.fullmatch(r"settling 116 grains: 200/300 step \(\d+ s, about \d+ s left\)", lines[2]), lines
     assert re.fullmatch(r"settling 116 grains: done in \d+\.\d s", lines[3]), lines
+
+
+def test_the_time_left_is_the_mean_rate_so_far(monkeypatch):
+    import bed2d.progress as progress
+    clock = iter([0.0, 0.0, 10.0, 40.0])   # start (t0, last), then one update at 10 s, one at 40 s
+    monkeypatch.setattr(progress.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(progress, "LOG_EVERY_S", 0.0)
+    out = io.StringIO()
+    p = Progress(stream=out)
+    p.start("drops", total=4, unit="drop")
+    p.update(1)
+    p.update(3)
+    lines = out.getvalue().splitlines()
+    assert lines[1] == "drops: 1/4 drop (10 s, about 30 s left)"   # 10 s a drop, 3 to go
+    assert lines[2] == "drops: 4/4 drop (40 s)"                   # done: nothing left to estimate
