@@ -62,7 +62,8 @@ def run(name: str, cfg: Config, spec: SweepSpec, out: Path, options, box_rules: 
 def kept(earlier: Path, names) -> list[dict]:
     """``earlier``'s rows (a folder's shapes.csv) but those of the settings ``names`` about to run again:
     settings run at different times, one table. Read before the run, so --merge and --out may name one folder."""
-    return [r for r in read_rows(earlier / "shapes.csv") if r["setting"] not in set(names)]
+    runs_again = set(names)
+    return [r for r in read_rows(earlier / "shapes.csv") if r["setting"] not in runs_again]
 
 
 def in_order(rows: list[dict]) -> list[dict]:
