@@ -293,6 +293,31 @@ def test_atomic_write_makes_its_folder_and_leaves_nothing_on_error(tmp_path):
     assert path.read_text() == "a\n" and sorted(p.name for p in path.parent.iterdir()) == ["table.csv"]
 
 
+def test_an_edit_to_one_engine_keeps_the_other_engines_keys(tmp_path):
+    """Each engine's module keys only the beds and drops it computes; pyb2d3's version keys Box2D's."""
+    import shutil
+
+    import bed2d.execution.sweep as sweep
+    import bed2d.sim.source as source
+    copy = tmp_path / "pkg"
+    shutil.copytree(source.PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    box2d_py = copy / source.ENGINE_MODULES["box2d"]
+    box2d_py.write_text(box2d_py.read_text() + "\n# an edit\n")
+
+    def digests(root):
+        return {(e, b): source.source_digest(source.DROP_MODULES + source.engine_modules(e, b), root)
+                for e in source.ENGINE_MODULES for b in source.ENGINE_MODULES}
+    before, after = digests(source.PACKAGE), digests(copy)
+    assert after[("pymunk", "pymunk")] == before[("pymunk", "pymunk")] == source.drop_source()
+    assert all(after[k] != before[k] for k in before if "box2d" in k)
+    assert source.drop_source("box2d", "pymunk") == source.drop_source("pymunk", "box2d") != source.drop_source()
+    cfg = tiny_config()
+    assert "pyb2d3" not in sweep.physics_versions(cfg) and sweep.physics_versions(cfg) == sweep.physics_versions()
+    box2d = cfg.replace(solver={"engine": "box2d", "bed_engine": "pymunk"})
+    assert sweep.physics_versions(box2d)["pyb2d3"] == source.engine_versions("box2d")["pyb2d3"]
+    assert run_key(box2d) != run_key(cfg)
+
+
 def test_drops_of_another_bed2d_or_pymunk_version_are_computed_again(tmp_path, cache_dir, monkeypatch):
     import bed2d.execution.sweep as sweep
     configs = SPEC.configs(tiny_config())[:2]
@@ -301,7 +326,7 @@ def test_drops_of_another_bed2d_or_pymunk_version_are_computed_again(tmp_path, c
     assert run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir).reused == 2
     for other in ({"bed2d": "0.0.1", "pymunk": sweep.versions()["pymunk"]},
                   {"bed2d": sweep.versions()["bed2d"], "pymunk": "6.0.0"}):
-        monkeypatch.setattr(sweep, "physics_versions", lambda other=other: other)
+        monkeypatch.setattr(sweep, "physics_versions", lambda cfg=None, other=other: other)
         again = run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir)
         assert (again.computed, again.reused) == (2, 0), other
         assert {run_key(c) for c in configs} == {p.name for p in (tmp_path / RUNS_DIR).iterdir()} & {
@@ -325,12 +350,13 @@ def test_an_edit_to_the_simulator_source_changes_the_store_and_cache_keys(tmp_pa
     import bed2d.sim.source as source
     copy = tmp_path / "pkg"
     shutil.copytree(source.PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
-    assert source.source_digest(source.DROP_MODULES, copy) == source.drop_source()
+    pymunk = source.engine_modules("pymunk")
+    assert source.source_digest(source.DROP_MODULES + pymunk, copy) == source.drop_source()
     drop_py = copy / "sim" / "drop.py"
     drop_py.write_text(drop_py.read_text().replace("MAX_OVERLAP_FRACTION = 0.25", "MAX_OVERLAP_FRACTION = 0.3"))
-    edited = source.source_digest(source.DROP_MODULES, copy)
+    edited = source.source_digest(source.DROP_MODULES + pymunk, copy)
     assert edited != source.drop_source()
-    assert source.source_digest(source.BED_MODULES, copy) == source.bed_source()  # the bed does not depend on it
+    assert source.source_digest(source.BED_MODULES + pymunk, copy) == source.bed_source()  # not the bed
 
     cfg = tiny_config()
     configs = SPEC.configs(cfg)[:1]
@@ -338,12 +364,12 @@ def test_an_edit_to_the_simulator_source_changes_the_store_and_cache_keys(tmp_pa
     first = run_drops(configs, out, workers=1, cache_dir=cache_dir)
     assert first.computed == 1 and first.runs[0].versions["simulator_source"] == source.drop_source()
     assert run_drops(configs, out, workers=1, cache_dir=cache_dir).reused == 1
-    monkeypatch.setattr(source, "drop_source", lambda: edited)
+    monkeypatch.setattr(source, "drop_source", lambda *engines: edited)
     again = run_drops(configs, out, workers=1, cache_dir=cache_dir)
     assert (again.computed, again.reused) == (1, 0)
 
     key = cache.cache_key(cfg.bed, cfg.solver)
-    monkeypatch.setattr(cache, "bed_source", lambda: "edited")
+    monkeypatch.setattr(cache, "bed_source", lambda engine: "edited")
     assert cache.cache_key(cfg.bed, cfg.solver) != key
     monkeypatch.undo()
     real = cache.metadata.version

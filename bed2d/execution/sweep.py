@@ -46,12 +46,15 @@ RESULT_FIELDS = ("status", "impact_speed", "final_depth", "stop_time", "accel_ju
 OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset": "x_offsets"}
 
 
-def physics_versions() -> dict[str, str]:
-    """What changes what a drop computes: bed2d's, pymunk's and numpy's versions and the digest of the
-    simulator's source (:func:`bed2d.sim.source.drop_source`: an edit to the drop loop is a new version)."""
-    from ..sim.source import drop_source
+def physics_versions(cfg: Config | None = None) -> dict[str, str]:
+    """What changes what ``cfg``'s drop computes (None: a pymunk drop): bed2d's, pymunk's and numpy's versions,
+    the digest of the simulator's source (:func:`bed2d.sim.source.drop_source`: an edit to the drop loop is
+    a new version) and the bindings of its engines (pyb2d3's for Box2D)."""
+    from ..sim.source import drop_source, engine_versions
     v = versions()
-    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"], "numpy": v["numpy"], "source": drop_source()}
+    engines = (cfg.solver.engine, cfg.solver.settle_engine) if cfg is not None else ("pymunk",)
+    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"], "numpy": v["numpy"], "source": drop_source(*engines),
+            **engine_versions(*engines)}
 
 
 def run_key(cfg: Config) -> str:
@@ -61,7 +64,7 @@ def run_key(cfg: Config) -> str:
     A store written by another version, or by an edited simulator, is therefore not reused: its drops
     get other keys and are computed again (and the old ones left where they are, unlisted).
     """
-    ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": physics_versions()}
+    ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": physics_versions(cfg)}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 

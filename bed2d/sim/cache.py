@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .bed import Bed, build_bed, settling_fields, with_stats
-from .source import bed_source
+from .source import bed_source, engine_versions
 from ..progress import Progress
 from ..record import atomic_write
 from ..spec import BedSpec, SolverSpec
@@ -41,9 +41,12 @@ def default_cache_dir() -> Path:
 
 def cache_key(spec: BedSpec, solver: SolverSpec) -> str:
     """Hash of everything that shapes a settled bed (of the solver: :func:`bed2d.sim.bed.settling_fields`):
-    the specs, pymunk's version, numpy's (its generators draw the grains) and the simulator's source."""
+    the specs, pymunk's version, numpy's (its generators draw the grains), the simulator's source and the
+    settling engine's module and bindings."""
+    engine = solver.settle_engine
     ident = {"bed": asdict(spec), "solver": settling_fields(solver), "pymunk": metadata.version("pymunk"),
-             "numpy": metadata.version("numpy"), "source": bed_source(), "format": CACHE_FORMAT}
+             "numpy": metadata.version("numpy"), "source": bed_source(engine), "format": CACHE_FORMAT,
+             **engine_versions(engine)}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()
 
 

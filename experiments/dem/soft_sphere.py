@@ -438,7 +438,7 @@ def setup_key(base: Config, **model) -> str:
     --quick), bed2d's physics versions and simulator source, and for the DEM its soft model, preparation,
     ranks, LAMMPS version and this module's digest. Folders are named by it, so a changed setting is computed anew and never
     reads another's runs."""
-    ident = {"config": base.to_dict(), "versions": physics_versions(), **model}
+    ident = {"config": base.to_dict(), "versions": physics_versions(base), **model}
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
