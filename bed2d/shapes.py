@@ -97,16 +97,41 @@ def extent(p, angle: float) -> tuple[float, float]:
     return float(-w[:, 1].min()), float(max(w[:, 0].max(), -w[:, 0].min()))
 
 
+def _edges(p, centre, angle: float, points) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each point's offset from each vertex (k, n, 2), the edges (n, 2) and their outward unit normals (n, 2)
+    [m] of the polygonal projectile at ``centre`` and ``angle``."""
+    w = rotated(outline(p), angle)
+    edge = np.roll(w, -1, axis=0) - w
+    normal = np.column_stack([edge[:, 1], -edge[:, 0]]) / np.hypot(edge[:, 0], edge[:, 1])[:, None]
+    offset = np.asarray(points, dtype=float)[:, None, :] - (np.asarray(centre, dtype=float) + w)[None]
+    return offset, edge, normal
+
+
 def inside(p, centre, angle: float, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
     """Which ``points`` (k, 2) [m] lie inside the projectile at ``centre`` and ``angle``, deeper than
     ``margin`` [m] from its edge."""
-    d = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
-    v = outline(p)
-    if v is None:
+    if p.shape == "disk":
+        d = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
         return np.hypot(d[:, 0], d[:, 1]) < p.diameter / 2 - margin
-    w = rotated(v, angle)
-    edge = np.roll(w, -1, axis=0) - w
-    normal = np.column_stack([edge[:, 1], -edge[:, 0]]) / np.hypot(edge[:, 0], edge[:, 1])[:, None]  # outward
+    offset, _, normal = _edges(p, centre, angle, points)
     # inside a convex polygon: behind every edge's outward normal
-    reach = np.einsum("kij,ij->ki", d[:, None, :] - w[None], normal)
-    return (reach < -margin).all(axis=1)
+    return (np.einsum("kij,ij->ki", offset, normal) < -margin).all(axis=1)
+
+
+def distance(p, centre, angle: float, points: np.ndarray) -> np.ndarray:
+    """Signed distance [m] of ``points`` (k, 2) from the edge of the projectile at ``centre`` and ``angle``:
+    positive outside, negative inside (a grain of radius r overlaps it by r - distance).
+
+    >>> from bed2d.spec import ProjectileSpec
+    >>> square = ProjectileSpec(shape="polygon", sides=4, angle=45.0, diameter=2.0)
+    >>> distance(square, (0.0, 0.0), math.radians(45.0), np.array([[0.0, 0.5], [2.0, 2.0]])).round(3).tolist()
+    [-0.207, 1.828]
+    """
+    if p.shape == "disk":
+        d = np.asarray(points, dtype=float) - np.asarray(centre, dtype=float)
+        return np.hypot(d[:, 0], d[:, 1]) - p.diameter / 2
+    offset, edge, normal = _edges(p, centre, angle, points)
+    along = np.clip(np.einsum("kij,ij->ki", offset, edge) / (edge * edge).sum(axis=1), 0.0, 1.0)
+    gap = np.linalg.norm(offset - along[..., None] * edge, axis=2).min(axis=1)  # to the nearest edge
+    outside = (np.einsum("kij,ij->ki", offset, normal) > 0).any(axis=1)
+    return np.where(outside, gap, -gap)

@@ -236,6 +236,7 @@ class DropSpec(_Spec):
 
 
 ENGINES = ("pymunk", "box2d")
+BOX2D_MAX_VERTICES = 8
 PYMUNK_FIELDS = ("iterations", "settle_iterations", "collision_slop", "overlap_relaxation_time", "broadphase")
 """Solver fields only pymunk reads: left at their defaults when no phase runs on pymunk."""
 BOX2D_FIELDS = ("substeps", "contact_hertz", "contact_damping_ratio", "contact_push_speed", "threads")
@@ -348,10 +349,10 @@ class Config:
         if abs(proj.x_offset) + proj.diameter / 2 > bed.width / 2:
             raise ConfigError(
                 f"projectile.x_offset = {proj.x_offset!r}: the projectile must lie inside the container")
-        if self.solver.engine == "box2d" and (proj.shape, proj.rotation) != ("disk", "free"):
-            name = "shape" if proj.shape != "disk" else "rotation"
-            raise ConfigError(f"projectile.{name} = {getattr(proj, name)!r}: solver.engine = 'box2d' drops a "
-                              "freely turning disk only (use 'pymunk')")
+        name = {"polygon": "sides", "ellipse": "vertices"}.get(proj.shape)
+        if self.solver.engine == "box2d" and name and getattr(proj, name) > BOX2D_MAX_VERTICES:
+            raise ConfigError(f"projectile.{name} = {getattr(proj, name)!r}: solver.engine = 'box2d' takes a "
+                              f"polygon of at most {BOX2D_MAX_VERTICES} vertices (Box2D's limit; use 'pymunk')")
         if bed.friction == 0 and (bed.wall_friction > 0 or proj.friction > 0):
             raise ConfigError(
                 "bed.friction = 0.0: with frictionless grains, bed.wall_friction and "

@@ -73,8 +73,8 @@ def main(argv=None) -> int:
     n_arms = {name: len(args.arms) if c is GRAINS and v == arms_at else 0 for name, (c, v, _) in configs.items()}
     lines, costs = zip(*(plan_line(name, cfg, spec, n_arms[name], stored(name, cfg))
                          for name, (c, v, cfg) in configs.items())) if configs else ((), ())
-    print("\n".join(lines) + f"\nin all about {sum(costs):.0f} default drops, "
-          f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.1f} core-hours on pymunk")
+    print("\n".join(lines) + f"\nin all about {sum(costs):.4g} default drops, "
+          f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.2g} core-hours on pymunk")
     if args.plan:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None

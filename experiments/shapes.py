@@ -58,7 +58,7 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     lines, costs = zip(*(plan_line(n, cfg, spec) for n, cfg in configs.items()))
-    print("\n".join(lines) + f"\nin all about {sum(costs):.0f} default drops")
+    print("\n".join(lines) + f"\nin all about {sum(costs):.4g} default drops")
     if args.plan:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None

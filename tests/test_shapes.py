@@ -81,10 +81,59 @@ def test_a_bad_shape_is_a_one_line_error_naming_the_field(kw, needle):
     assert needle in str(err.value) and "\n" not in str(err.value)
 
 
-def test_box2d_drops_only_a_freely_turning_disk():
-    for kw, name in (({"shape": "nose"}, "projectile.shape = 'nose'"), ({"rotation": "fixed"}, "projectile.rotation")):
-        with pytest.raises(ConfigError, match=name):
-            Config(projectile=ProjectileSpec(**kw), solver=SolverSpec(engine="box2d"))
+def test_box2d_takes_polygons_of_at_most_eight_vertices():
+    box2d = SolverSpec(engine="box2d")
+    for kw, needle in (({"shape": "ellipse"}, "projectile.vertices = 48: solver.engine = 'box2d' takes a polygon "
+                        "of at most 8 vertices"), ({"shape": "polygon", "sides": 9}, "projectile.sides = 9")):
+        with pytest.raises(ConfigError, match=needle) as err:
+            Config(projectile=ProjectileSpec(**kw), solver=box2d)
+        assert "\n" not in str(err.value)
+    for kw in ({"shape": "nose", "rotation": "fixed"}, {"shape": "polygon", "sides": 8}, {"shape": "plate"},
+               {"shape": "ellipse", "vertices": 8}):
+        Config(projectile=ProjectileSpec(**kw), solver=box2d)
+
+
+def test_box2d_bodies_have_pymunks_mass_moment_and_angle_and_a_fixed_one_cannot_turn():
+    from bed2d.sim.engine import make_engine
+    cfg = Config(solver=SolverSpec(engine="box2d"))
+    unit = cfg.bed.grain_diameter
+    p = ProjectileSpec(shape="nose", half_angle=30.0, angle=10.0)
+    world = make_engine("box2d", cfg.bed, cfg.solver, np.zeros(0), np.zeros((0, 2)))
+    world.add_projectile(p, (0.1, 0.1), (0.0, 0.0))
+    mass = projectile_mass(cfg.bed, p)
+    assert world.body.mass == pytest.approx(mass, rel=1e-5)
+    moment = pymunk.moment_for_poly(mass, [tuple(v) for v in shapes.outline(p)])
+    assert world.body.rotational_inertia() * unit ** 2 == pytest.approx(moment, rel=1e-5)
+    assert world.projectile_rotation()[0] == pytest.approx(math.radians(10), abs=1e-6)
+    fixed = make_engine("box2d", cfg.bed, cfg.solver, np.zeros(0), np.zeros((0, 2)))
+    fixed.add_projectile(ProjectileSpec(shape="plate", rotation="fixed"), (0.1, 0.1), (0.0, 0.0))
+    fixed.body.angular_velocity = 5.0
+    fixed.step(1e-3)
+    assert fixed.projectile_rotation() == (0.0, 0.0)
+
+
+def test_box2d_measures_a_grains_overlap_with_a_polygon_by_its_nearest_edge_or_vertex():
+    from bed2d.sim.engine import make_engine
+    cfg = Config(solver=SolverSpec(engine="box2d"))
+    nose = ProjectileSpec(shape="nose", half_angle=30.0)
+    tip = shapes.extent(nose, 0.0)[0]
+    r = 0.001
+    for grain, overlap in (((0.1, 0.1 - tip - r + 2e-4), 2e-4),    # under the tip, into it by 0.2 mm
+                           ((0.1, 0.1 - tip - r - 1e-3), 0.0),     # 1 mm below it: no contact
+                           ((0.1 + 0.004, 0.1 - tip), 0.0)):       # beside the tip, beyond the slanted face
+        world = make_engine("box2d", cfg.bed, cfg.solver, np.array([r]), np.array([grain]))
+        world.add_projectile(nose, (0.1, 0.1), (0.0, 0.0))
+        assert world.max_overlap() == pytest.approx(overlap, abs=1e-7)
+
+
+def test_signed_distances_to_a_polygon_match_its_edges_and_corners():
+    plate = ProjectileSpec(shape="plate", aspect=0.25)   # 16 x 4 mm, centred on the origin
+    points = np.array([[0.0, 0.0], [0.0, 0.003], [0.011, 0.0], [0.011, 0.005], [0.0, -0.0015]])
+    expect = [-0.002, 0.001, 0.003, math.hypot(0.003, 0.003), -0.0005]
+    assert shapes.distance(plate, (0.0, 0.0), 0.0, points) == pytest.approx(expect, abs=1e-12)
+    turned = shapes.distance(plate, (0.0, 0.0), math.pi / 2, points[:, ::-1])   # the same points, turned with it
+    assert turned == pytest.approx(expect, abs=1e-12)
+    assert (shapes.inside(plate, (0.0, 0.0), 0.0, points) == (np.array(expect) < 0)).all()
 
 
 def test_the_body_is_the_polygon_at_its_angle_and_a_fixed_one_cannot_turn():
@@ -128,6 +177,26 @@ def test_the_record_holds_the_angle_and_a_fixed_intruder_keeps_its_own(shape_dro
     assert meta["units"]["rotation"] == "rad" and math.isfinite(meta["drift"])
     header = (tmp_path / "run" / "trajectory.csv").read_text().splitlines()[0]
     assert header.endswith(",x,angle,omega")
+
+
+def test_box2d_drops_a_fixed_nose_deeper_than_a_fixed_plate_and_lets_a_tilted_nose_turn(tiny, tiny_bed, shape_drops):
+    """The same drops as pymunk's above, on Box2D into pymunk's bed: the same order, each within a quarter."""
+    from dataclasses import replace
+    runs = {}
+    for name, kw in (("nose", {"shape": "nose", "half_angle": 30.0, "rotation": "fixed"}),
+                     ("plate", {"shape": "plate", "aspect": 0.25, "rotation": "fixed"}),
+                     ("tilted", {"shape": "nose", "half_angle": 30.0, "angle": 5.0})):
+        cfg = tiny.replace(projectile=kw, drop={"height": 0.1}, solver={"engine": "box2d", "bed_engine": "pymunk"})
+        runs[name] = drop(replace(tiny_bed, solver=cfg.solver), cfg)
+    assert all(r.ok for r in runs.values())
+    depth = {k: r.summary.final_depth for k, r in runs.items()}
+    assert depth["nose"] > 1.3 * depth["plate"]
+    for k in depth:
+        assert depth[k] == pytest.approx(shape_drops[k].summary.final_depth, rel=0.25), k
+    fixed, free = runs["nose"].trajectory, runs["tilted"].trajectory
+    assert (fixed.angle == 0).all() and (fixed.omega == 0).all()
+    assert free.angle[0] == pytest.approx(math.radians(5), abs=1e-6) and np.abs(free.omega).max() > 0
+    assert all(0 < r.peak_overlap < 0.25 * tiny.bed.min_grain_diameter for r in runs.values())
 
 
 class _Engine:

@@ -12,9 +12,11 @@
 * **The soft step.** Each time step is solver.substeps sub-steps; a contact is a spring of
   solver.contact_hertz (at most an eighth of the sub-step rate, Box2D's own cap) and solver.contact_damping_ratio, its
   overlap pushed out at solver.contact_push_speed at most. Sleeping is off.
-* **What Box2D does not report through pyb2d3 0.11**: contact impulses per body. The projectile's first
-  touch comes from its begin-touch contact events (only its shape raises them); its contact impulse is
-  NaN, so f_contact is not recorded; overlaps are measured geometrically; frames carry no force chains.
+* **The projectile**: a disk or a convex polygon of at most 8 vertices (Box2D's limit), turning freely or
+  not (a body of fixed rotation).
+* **What Box2D does not report through pyb2d3 0.11**: contact impulses per body. The projectile's contact
+  impulse is NaN, so f_contact is not recorded; overlaps are measured geometrically; frames carry no force
+  chains.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ...spec import BedSpec, ConfigError, ProjectileSpec, SolverSpec
+from ... import shapes
 from ..projectile import projectile_mass
 from ..world import WALL_HEIGHT_FACTOR
 
@@ -69,7 +72,7 @@ class Box2DEngine:
         for i in range(len(radius)):
             b = self.world.create_dynamic_body(
                 position=(float(position[i, 0] / unit), float(position[i, 1] / unit)),
-                rotation=b2d.make_rot(float(angle[i])),
+                rotation=b2d.Rot(float(angle[i])),  # exact; make_rot approximates
                 linear_velocity=(float(velocity[i, 0] / unit), float(velocity[i, 1] / unit)),
                 angular_velocity=float(angular_velocity[i]))
             b.create_circle_shape(grain_def, b2d.circle(radius=float(radius[i] / unit)))
@@ -89,15 +92,23 @@ class Box2DEngine:
 
     # --- the projectile ---
     def add_projectile(self, projectile: ProjectileSpec, position, velocity) -> None:
+        """A disk or one convex polygon (bed2d.spec.Config keeps it to Box2D's 8 vertices); its density gives
+        the projectile's mass, and Box2D its moment about the centroid, the body's origin."""
         unit = self.unit
-        r = projectile.diameter / 2 / unit
-        density = projectile_mass(self.bed, projectile) / (math.pi * r * r)
+        self.projectile = projectile
         self.body = self.world.create_dynamic_body(position=(position[0] / unit, position[1] / unit),
+                                                   rotation=b2d.Rot(math.radians(projectile.angle)),
                                                    linear_velocity=(velocity[0] / unit, velocity[1] / unit))
+        self.body.fixed_rotation = projectile.rotation == "fixed"
+        density = projectile_mass(self.bed, projectile) / (shapes.area(projectile) / unit ** 2)
         shape = b2d.shape_def(density=density, enable_contact_events=False, material=b2d.surface_material(
             friction=self._partner(projectile.friction), restitution=self.bed.restitution))
-        self.body.create_circle_shape(shape, b2d.circle(radius=r))
-        self.projectile_radius = r
+        vertices = shapes.outline(projectile)
+        if vertices is None:
+            self.body.create_circle_shape(shape, b2d.circle(radius=projectile.diameter / 2 / unit))
+        else:
+            self.body.create_polygon_shape(shape, b2d.polygon(points=vertices / unit))
+        self._reach = math.hypot(*shapes.extent(projectile, 0.0)) / unit  # beyond it no grain touches
 
     def projectile_state(self) -> tuple[float, float, float, float]:
         (x, y), (vx, vy) = self.body.position, self.body.linear_velocity
@@ -105,7 +116,8 @@ class Box2DEngine:
         return float(x) * u, float(y) * u, float(vx) * u, float(vy) * u
 
     def projectile_rotation(self) -> tuple[float, float]:
-        return float(self.body.angle), float(self.body.angular_velocity)  # a disk only (bed2d.spec.Config)
+        rot = self.body.rotation   # its angle getter approximates atan2 (to about 1e-5 rad)
+        return math.atan2(rot.s, rot.c), float(self.body.angular_velocity)
 
     def projectile_impulse(self) -> tuple[float, float]:
         return math.nan, math.nan
@@ -141,8 +153,11 @@ class Box2DEngine:
         w = self.bed.width / self.unit
         deepest = max(deepest, float(np.max(np.concatenate([r - p[:, 0], r - (w - p[:, 0]), r - p[:, 1]]))))
         if self.body is not None:
-            c = np.array(self.body.position, dtype=float)
-            deepest = max(deepest, float(np.max(self.projectile_radius + r - np.hypot(*(p - c).T))))
+            c, u = np.array(self.body.position, dtype=float), self.unit
+            near = np.hypot(*(p - c).T) < self._reach + r
+            if near.any():
+                gap = shapes.distance(self.projectile, c * u, self.projectile_rotation()[0], p[near] * u) / u
+                deepest = max(deepest, float(np.max(r[near] - gap)))
         return max(0.0, deepest) * self.unit
 
     def contact_forces(self):
