@@ -10,7 +10,7 @@ import numpy as np
 from scaling_laws.report import _pm, write_markdown
 from scaling_laws.study import write_csv
 
-from . import ARMS_CSV, FAMILIES, GRAINS, fit_saturating, in_order, limits
+from . import ARMS_CSV, FAMILIES, GRAINS, P_RANGE, fit_saturating, in_order, limits
 
 SHOWN = ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b", "stop_time/T_c", "law F0/(m g)", "law D_b/d1")
 
@@ -83,6 +83,7 @@ def figure(rows: list[dict], out: Path, default_ratio: float) -> Path:
 
     fig, axes = plt.subplots(2, 3, figsize=(12, 7))
     for ax, q in zip(axes.flat, SHOWN):
+        shown = []   # the data and the limit set each panel's scale; a wider interval is cut
         for k, family in enumerate(FAMILIES):
             mine = sorted((r for r in rows if r["family"] == family.name), key=lambda r: r["value"])
             x = np.array([1 / r["value"] for r in mine])
@@ -90,12 +91,20 @@ def figure(rows: list[dict], out: Path, default_ratio: float) -> Path:
             e = np.array([r.get(f"{q}_se", math.nan) for r in mine], dtype=float)
             ax.errorbar(x, y, np.nan_to_num(e), marker="os"[k], capsize=3, ls="none", color=f"C{k}",
                         label=f"{family.name} ({'D_b' if family is GRAINS else 'd'} fixed)")
+            shown += [*(y - np.nan_to_num(e)), *(y + np.nan_to_num(e))]
             sat = fit_saturating(x, y, e) if family is GRAINS else None
-            if sat:
+            if sat and 1.01 * P_RANGE[0] < sat["p"] < 0.99 * P_RANGE[1]:   # p at an edge: no limit to draw
                 xs = np.linspace(0, x.max(), 50)
                 ax.plot(xs, sat["y_inf"] + sat["A"] * xs ** sat["p"], "-", lw=1, color="C0")
                 ax.errorbar([0], [sat["y_inf"]], [[sat["y_inf"] - sat["ci95"][0]], [sat["ci95"][1] - sat["y_inf"]]],
                             marker="*", color="C3", capsize=3, label="limit [95 %]")
+                ax.set_title(f"limit {sat['y_inf']:.3g} [{sat['ci95'][0]:.3g}, {sat['ci95'][1]:.3g}]", fontsize=8)
+                shown.append(sat["y_inf"])
+        shown = np.array(shown, dtype=float)
+        shown = shown[np.isfinite(shown)]
+        if shown.size and shown.max() > shown.min():
+            lo, hi = shown.min(), shown.max()
+            ax.set_ylim(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
         ax.axvline(1 / default_ratio, color="0.7", lw=0.8)
         ax.set_xlabel("d / D_b"), ax.set_ylabel(q)
     axes.flat[0].legend(fontsize=7)
