@@ -34,6 +34,25 @@ def test_the_grains_family_keeps_the_projectile_and_the_size_family_the_grains()
     assert setting_config(Config(), GRAINS, 8.0, 7.0) == setting_config(Config(), SIZE, 8.0, 7.0)  # the base
 
 
+def test_the_limit_at_p_one_is_a_weighted_line_and_its_interval_holds_the_truth():
+    rng = np.random.default_rng(5)
+    x = 1 / np.array([5.0, 8.0, 12.0, 16.0])
+    se = np.array([0.04, 0.04, 0.04, 0.01])
+    truth = 3.4 - 6.5 * x
+    fit = fit_saturating(x, truth + rng.normal(0, se), se, p=1.0)
+    assert fit["p"] == 1.0 and fit["ci95"][0] < 3.4 < fit["ci95"][1] and fit["ci95"][1] - fit["ci95"][0] < 0.5
+    exact = fit_saturating(x, truth, se, p=1.0)
+    assert exact["y_inf"] == pytest.approx(3.4) and exact["A"] == pytest.approx(-6.5) and exact["reduced_chi2"] < 1e-20
+    bent = fit_saturating(x, 3.4 - 6.5 * x ** 0.5, se, p=1.0)   # a curve the line does not follow: chi^2 says so
+    assert bent["reduced_chi2"] > 2
+    assert fit_saturating(x[:2], truth[:2], se[:2], p=1.0) is None   # 2 settings leave no degree of freedom
+    rows = [{"family": "grains", "value": 1 / v, "n_drops": 24, "n_beds": 4, "final_depth/D_b": t,
+             "final_depth/D_b_se": e} for v, t, e in zip(x, truth, se)]
+    row = {f["quantity"]: f for f in limits(rows, 8.0)}["final_depth/D_b"]
+    assert row["y_inf p=1"] == pytest.approx(3.4) and row["y_inf p=1_ci95_low"] <= 3.4 <= row["y_inf p=1_ci95_high"]
+    assert row["default_from_limit p=1"] == pytest.approx((3.4 - 6.5 / 8) / 3.4 - 1)
+
+
 def test_the_saturating_form_recovers_its_limit_with_an_interval_that_holds_it():
     rng = np.random.default_rng(3)
     ratio = np.array([5.0, 8.0, 12.0, 16.0, 24.0])

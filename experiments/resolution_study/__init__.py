@@ -71,26 +71,33 @@ P_RANGE = (0.1, 6.0)
 """The saturating form's exponent p is kept in this range (a p at its edge: the settings do not pin it)."""
 
 
-def fit_saturating(x, y, se) -> dict | None:
+def fit_saturating(x, y, se, p: float | None = None) -> dict | None:
     """y = y_inf + A x^p on x = d/D_b (y_inf the continuum limit), weighted by each setting's standard error;
-    None below 4 usable settings or when the fit does not converge.
+    with ``p`` given, p held there (a linear fit: p = 1 is a correction linear in d/D_b, the excluded-layer
+    kind). None when the settings do not outnumber the free parameters or the fit does not converge.
 
-    The 95 % interval of y_inf is Student's t on settings - 3, the errors scaled up to the settings'
-    scatter about the curve where it exceeds them (reduced chi^2 > 1)."""
+    The 95 % interval of y_inf is Student's t on settings - free parameters, the errors scaled up to the
+    settings' scatter about the curve where it exceeds them (reduced chi^2 > 1)."""
     x, y, se = (np.asarray(a, dtype=float) for a in (x, y, se))
     ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(se) & (se > 0) & (x > 0)
-    if ok.sum() < 4:
+    n_free = 3 if p is None else 2
+    if ok.sum() < n_free + 1:
         return None
     x, y, se = x[ok], y[ok], se[ok]
-    order = np.argsort(x)
-    p0 = (y[order[0]], (y[order[-1]] - y[order[0]]) / x[order[-1]], 1.0)
-    try:
-        (y_inf, a, p), cov = optimize.curve_fit(lambda x, y_inf, a, p: y_inf + a * x ** p, x, y, p0=p0, sigma=se,
-                                               absolute_sigma=True, maxfev=20000,
-                                               bounds=([-np.inf, -np.inf, P_RANGE[0]], [np.inf, np.inf, P_RANGE[1]]))
-    except (RuntimeError, ValueError):
-        return None
-    dof = len(x) - 3
+    if p is None:
+        order = np.argsort(x)
+        p0 = (y[order[0]], (y[order[-1]] - y[order[0]]) / x[order[-1]], 1.0)
+        try:
+            (y_inf, a, p), cov = optimize.curve_fit(
+                lambda x, y_inf, a, p: y_inf + a * x ** p, x, y, p0=p0, sigma=se, absolute_sigma=True, maxfev=20000,
+                bounds=([-np.inf, -np.inf, P_RANGE[0]], [np.inf, np.inf, P_RANGE[1]]))
+        except (RuntimeError, ValueError):
+            return None
+    else:
+        design = np.column_stack([np.ones_like(x), x ** p]) / se[:, None]
+        (y_inf, a), *_ = np.linalg.lstsq(design, y / se, rcond=None)
+        cov = np.linalg.inv(design.T @ design)
+    dof = len(x) - n_free
     reduced = float(np.sum(((y - (y_inf + a * x ** p)) / se) ** 2)) / dof
     half = stats.t.ppf(0.975, dof) * math.sqrt(cov[0, 0] * max(1.0, reduced))
     if not math.isfinite(half):
@@ -125,6 +132,11 @@ def limits(rows: list[dict], default_ratio: float) -> list[dict]:
             at_default = [v for v, r in zip(y, ratio) if math.isclose(r, default_ratio)]
             row["default"] = at_default[0] if at_default else math.nan
             row["default_from_limit"] = row["default"] / row["y_inf"] - 1 if sat and row["y_inf"] else math.nan
+            line = fit_saturating(1 / np.asarray(ratio), y, se, p=1.0)
+            row["y_inf p=1"] = line["y_inf"] if line else math.nan
+            row["y_inf p=1_ci95_low"], row["y_inf p=1_ci95_high"] = line["ci95"] if line else (math.nan, math.nan)
+            row["reduced_chi2 p=1"] = line["reduced_chi2"] if line else math.nan
+            row["default_from_limit p=1"] = row["default"] / line["y_inf"] - 1 if line and line["y_inf"] else math.nan
         out.append(row)
     return out
 

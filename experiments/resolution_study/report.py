@@ -57,13 +57,16 @@ def markdown(rows: list[dict], fits: list[dict], arms: list[dict], command: str,
                                                       "law F0/(m g)", "law D_b/d1"))
                      + f" | {r['wall_time'] / 60:.0f} |")
     lines += ["", f"Limits, on the grains family: y = y_inf + A (d/D_b)^p (95 % interval of y_inf: Student's t on "
-              f"settings - 3), the default's (D_b/d = {default_ratio:g}) distance from y_inf, and power laws y ~ "
-              "(D_b/d)^b in both families.", "",
-              "| quantity | y_inf [95 %] | p | default | default / y_inf - 1 | b, grains [95 %] | b, size [95 %] |",
-              "|---|---|---|---|---|---|---|"]
+              f"settings - 3), and with p = 1 (a correction linear in d/D_b; settings - 2), the default's (D_b/d = "
+              f"{default_ratio:g}) distance from each y_inf, and power laws y ~ (D_b/d)^b in both families.", "",
+              "| quantity | y_inf [95 %] | p | default | default / y_inf - 1 | y_inf, p = 1 [95 %] | reduced chi^2 | "
+              "default / y_inf - 1 | b, grains [95 %] | b, size [95 %] |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for f in fits:
         lines.append(f"| {f['quantity']} | {_num(f['y_inf'])}{_interval(f, 'y_inf')} | {_num(f['p'], '.2g')} | "
                      f"{_num(f['default'])} | {_pct(f['default_from_limit'])} | "
+                     f"{_num(f['y_inf p=1'])}{_interval(f, 'y_inf p=1')} | {_num(f['reduced_chi2 p=1'], '.2g')} | "
+                     f"{_pct(f['default_from_limit p=1'])} | "
                      + " | ".join(f"{_num(f[f'{m.name} exponent'], '.2f')}{_interval(f, f'{m.name} exponent')}"
                                   for m in FAMILIES) + " |")
     if arms:
