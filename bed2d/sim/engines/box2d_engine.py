@@ -106,9 +106,10 @@ class Box2DEngine:
         vertices = shapes.outline(projectile)
         if vertices is None:
             self.body.create_circle_shape(shape, b2d.circle(radius=projectile.diameter / 2 / unit))
+            self._reach = projectile.diameter / 2 / unit   # the circumradius: beyond it no grain touches
         else:
             self.body.create_polygon_shape(shape, b2d.polygon(points=vertices / unit))
-        self._reach = math.hypot(*shapes.extent(projectile, 0.0)) / unit  # beyond it no grain touches
+            self._reach = float(np.hypot(*vertices.T).max()) / unit
 
     def projectile_state(self) -> tuple[float, float, float, float]:
         (x, y), (vx, vy) = self.body.position, self.body.linear_velocity
