@@ -9,6 +9,7 @@ the command line: bed2d sweep --config FILE.toml --out DIR --scheduler ADDRESS.
 """
 
 import argparse
+import logging
 from pathlib import Path
 
 from bed2d import Config
@@ -30,7 +31,10 @@ def main(argv=None) -> None:
         address, cluster = args.scheduler, None
     else:
         from distributed import LocalCluster
-        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+        # A worker's failure reaches the sweep as its task's exception (a failed drop, counted below); its
+        # logs are silenced, or a known shutdown race (dask/distributed#7192) prints a heartbeat traceback.
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.CRITICAL)
         address = cluster.scheduler_address
     try:
         sweep = run_sweep(base, spec, args.out, scheduler=address, progress=Progress(quiet=args.quick))
