@@ -55,7 +55,9 @@ def main(argv=None) -> int:
             raise ConfigError(f"--merge {args.merge}: must hold shapes.csv")
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
         spec = SweepSpec(seeds=(1, 2) if args.quick else tuple(args.seeds), speeds=3 if args.quick else args.speeds)
+        rows = kept(args.merge, names) if args.merge else []
         configs = {n: setting(base, n, spec.max_speed, box_rules=not args.quick) for n in names}
+        configs = configs if args.quick else {n: as_deep_as_fixed(c, n, rows) for n, c in configs.items()}
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -65,10 +67,9 @@ def main(argv=None) -> int:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None
     sweep = {"workers": args.workers, "scheduler": args.scheduler, "progress": Progress(quiet=args.quick)}
-    rows = kept(args.merge, names) if args.merge else []
     runs_by_setting = {}
     for name, cfg in configs.items():
-        cfg = cfg if args.quick else as_deep_as_fixed(cfg, name, rows)
+        cfg = cfg if args.quick else as_deep_as_fixed(cfg, name, rows)  # a sibling run in this call counts too
         row, runs_by_setting[name] = run(name, cfg, spec, args.out, options, not args.quick, **sweep)
         rows = in_order([*rows, row])
         write_csv(args.out / "shapes.csv", rows)   # after every setting: nothing lost on a crash

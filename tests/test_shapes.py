@@ -274,6 +274,16 @@ def test_the_shape_study_plans_every_shape_and_refuses_an_unknown_one(tmp_path):
     proc = subprocess.run([sys.executable, script, "--plan", "--merge", str(tmp_path)], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "must hold shapes.csv" in proc.stderr
+    # the plan shows the pile a free nose will start in: its fixed sibling's (merged) where deeper
+    rows = list(csv.DictReader((Path(__file__).parents[1] / "docs" / "shapes.csv").open()))
+    rows = [{**r, "fill_depth/D_b": "9"} if r["setting"] == "nose-30" else r for r in rows]
+    with (tmp_path / "shapes.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    proc = subprocess.run([sys.executable, script, "--plan", "--merge", str(tmp_path), "--settings", "nose-30-free"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "box 25.6 x 14.4 cm" in proc.stdout   # 9 W of 16 mm
 
 
 @pytest.mark.slow
