@@ -138,7 +138,8 @@ def figure(rows: list[dict], runs_by_setting: dict, out: Path) -> Path:
             ax.plot(*depth_and_turn(r, r.config.projectile.diameter), color=f"C{k}", lw=0.8,
                     label=name if j == 0 else None)
     ax.set_xlabel("depth [W]"), ax.set_ylabel("turn since contact at the top speed [deg]")
-    ax.legend(fontsize=6)
+    if ax.lines:   # no free nose among the settings run: nothing to label
+        ax.legend(fontsize=6)
     fig.tight_layout()
     path = out / "shapes.png"
     fig.savefig(path, dpi=110)
