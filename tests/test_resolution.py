@@ -14,11 +14,11 @@ import pytest
 EXPERIMENTS = Path(__file__).parents[1] / "experiments"
 sys.path.insert(0, str(EXPERIMENTS))
 
-from resolution_study import (GRAINS, SIZE, arm_spec, fit_saturating, in_order, kept, limits,  # noqa: E402
-                              paired_depth_changes, stored_in)
+from resolution_study import GRAINS, SIZE, arm_spec, fit_saturating, in_order, kept, limits, stored_in  # noqa: E402
 from scaling_laws.study import MIN_WIDTH_IN_DB, setting_config, write_csv  # noqa: E402
 
 from bed2d import Config  # noqa: E402
+from bed2d.analysis import paired_depth_changes  # noqa: E402
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, run_key  # noqa: E402
 
 SCRIPT = str(EXPERIMENTS / "resolution.py")

@@ -25,11 +25,12 @@ from .consequences import Consequences, LineFit, StopTimes
 from .drops import AnalysisError, AnalysisOptions, DropData, drop_data
 from .fixed_depths import (DepthPoints, DepthScatter, depth_drift, depth_drift_interval, depth_scatter,
                            joint_fit, per_depth_fits, widest_error)
-from .resampling import MIN_REALIZATIONS, PooledFit, mean_over_realizations, pooled_ratios, resamples, standard_error
+from .resampling import (MIN_REALIZATIONS, PooledFit, mean_over_realizations, paired_depth_changes, pooled_ratios,
+                         resamples, standard_error)
 from .result import PAPER_3D, DepthCoefficient, ForceLawResult, analyze
 
 __all__ = ["AnalysisError", "AnalysisOptions", "Consequences", "DepthCoefficient", "DepthPoints", "DepthScatter",
            "DropData", "ForceLawResult", "LineFit", "MIN_REALIZATIONS", "PAPER_3D", "PooledFit", "StopTimes",
            "analyze", "collapse_samples", "depth_drift", "depth_drift_interval", "depth_scatter", "drop_data",
-           "fit_linear_friction", "forcelaw", "joint_fit", "mean_over_realizations", "per_depth_fits", "pooled_ratios",
+           "fit_linear_friction", "forcelaw", "joint_fit", "mean_over_realizations", "paired_depth_changes", "per_depth_fits", "pooled_ratios",
            "resamples", "standard_error", "widest_error"]

@@ -176,3 +176,18 @@ def _per_depth_std_over_realizations(seeds: np.ndarray, points: DepthPoints, n_d
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns: depths never reached
         return np.nanstd(np.array(per_depth, dtype=float).reshape(-1, n_depths), axis=0, ddof=1).tolist()
+
+
+def paired_depth_changes(arm_runs, ref_runs) -> dict:
+    """An arm's final depths against the same drops (bed, speed) of the reference: the mean relative change
+    over beds at each speed [V_c], ± its standard error, and the largest |mean| over the speeds."""
+    ref = {(r.config.bed.seed, r.config.drop.height): r.summary for r in ref_runs}
+    by_speed: dict[float, list[float]] = {}
+    for r in arm_runs:
+        old = ref.get((r.config.bed.seed, r.config.drop.height))
+        if old is not None and old.final_depth > 0:
+            v = round(old.impact_speed / math.sqrt(r.config.bed.gravity * r.config.projectile.diameter), 2)
+            by_speed.setdefault(v, []).append(r.summary.final_depth / old.final_depth - 1)
+    changes = {v: (float(np.mean(x)), standard_error(x), len(x)) for v, x in sorted(by_speed.items())}
+    worst = max((abs(m) for m, _, _ in changes.values()), default=math.nan)
+    return {"by_speed": changes, "largest": worst}

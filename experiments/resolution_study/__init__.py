@@ -23,7 +23,7 @@ from scipy import optimize, stats
 from scaling_laws.study import CONTROLS, QUANTITIES, Control, fit_power_law, read_rows, relative_cost
 
 from bed2d import Config
-from bed2d.analysis.resampling import standard_error
+from bed2d.analysis import paired_depth_changes
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, heights_for_speeds, run_key, run_sweep
 from bed2d.sim.cache import share_beds
 from bed2d.spec import ConfigError
@@ -139,21 +139,6 @@ def limits(rows: list[dict], default_ratio: float) -> list[dict]:
             row["default_from_limit p=1"] = row["default"] / line["y_inf"] - 1 if line and line["y_inf"] else math.nan
         out.append(row)
     return out
-
-
-def paired_depth_changes(arm_runs, ref_runs) -> dict:
-    """An arm's final depths against the same drops (bed, speed) of the reference: the mean relative change
-    over beds at each speed [V_c], ± its standard error, and the largest |mean| over the speeds."""
-    ref = {(r.config.bed.seed, r.config.drop.height): r.summary for r in ref_runs}
-    by_speed: dict[float, list[float]] = {}
-    for r in arm_runs:
-        old = ref.get((r.config.bed.seed, r.config.drop.height))
-        if old is not None and old.final_depth > 0:
-            v = round(old.impact_speed / math.sqrt(r.config.bed.gravity * r.config.projectile.diameter), 2)
-            by_speed.setdefault(v, []).append(r.summary.final_depth / old.final_depth - 1)
-    changes = {v: (float(np.mean(x)), standard_error(x), len(x)) for v, x in sorted(by_speed.items())}
-    worst = max((abs(m) for m, _, _ in changes.values()), default=math.nan)
-    return {"by_speed": changes, "largest": worst}
 
 
 def plan_line(name: str, cfg: Config, spec: SweepSpec, arms: int, stored: Path | None) -> tuple[str, float]:
