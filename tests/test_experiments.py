@@ -66,6 +66,36 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     assert 0 < float(rows[0]["speed_ratio"]) <= 1.5 and "speed ratio" in proc.stdout
 
 
+@pytest.mark.slow
+def test_dt_rule_study_pairs_each_time_step_on_the_same_beds_and_resumes(tmp_path, cache_dir):
+    import csv
+    import tomli_w
+    from bed2d.spec import quick_config
+    config = tmp_path / "quick.toml"
+    config.write_text(tomli_w.dumps(quick_config().to_dict()))
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    script = str(EXPERIMENTS / "studies" / "dt_rule.py")
+    args = [sys.executable, script, "--config", str(config), "--out", str(tmp_path / "out"), "--seeds", "1", "2",
+            "--speeds", "2", "--dts", "1e-4", "5e-5", "--workers", "1"]
+    proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    csv_path = tmp_path / "out" / "dt_rule.csv"
+    ref, half = csv.DictReader(csv_path.open())
+    assert float(ref["change"]) == 0.0 and ref["n_beds"] == half["n_beds"] == "2"
+    assert float(half["v dt/d"]) == pytest.approx(float(ref["v dt/d"]) / 2)
+    assert float(half["final_depth/D_b"]) > 0 and np.isfinite(float(half["change_se"]))
+    assert "5e-05 | 2 |" in proc.stdout and str(csv_path) in proc.stdout
+    # the drops at dt/2 start from the reference's very grains, and a second call computes nothing again
+    beds = [sorted(np.load(f)["position"].tobytes() for f in (tmp_path / "out" / "beds" / f"dt-{dt}").glob("*.npz"))
+            for dt in ("0.0001", "5e-05")]
+    again = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0 and "started" not in again.stderr and csv_path.read_text().count("\n") == 3
+    bad = subprocess.run([*args[:-5], "--dts", "1e-4"], capture_output=True, text=True, env=env, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
+        "error: --dts 0.0001: at least two, each > 0 [s]"]
+    assert len(beds[0]) == 2 and beds[0] == beds[1]
+
+
 def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
     import importlib.util
     path = EXPERIMENTS / "studies" / "rest_time.py"
