@@ -99,3 +99,19 @@ def test_drop_iterations_follow_the_bed_unless_given():
     assert with_overrides(cfg, ["solver.iterations=auto"]).solver.iterations == "auto"
     with pytest.raises(ConfigError, match=r"solver.iterations = 'many': must be 'auto' or a number"):
         with_overrides(cfg, ["solver.iterations='many'"])
+
+
+def test_a_time_step_too_long_for_the_grains_warns_with_the_one_that_keeps_to_the_rule():
+    import warnings
+    cfg = Config()
+    fine = {"grain_diameter": 0.016 / 12, "fill_depth": 0.0827}  # 12 grains across: 0.21 grain diameters a step
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Config()  # the default moves 0.139 a step
+        cfg.replace(bed=fine, solver={"dt": 6.667e-5})
+        cfg.replace(bed=fine, solver={"engine": "box2d"})  # the rule is pymunk's
+    with pytest.warns(UserWarning, match=r"solver.dt = 0.0001 s: a projectile at 7 sqrt\(g D_b\) moves 0.21 grain "
+                                         r"diameters a step, more than the 0.14 converged in dt; solver.dt = 6.73e-05 s"):
+        cfg.replace(bed=fine)
+    with pytest.warns(UserWarning, match=r"moves 0.20 grain diameters"):  # g doubled: V_c up by sqrt(2)
+        cfg.replace(bed={"gravity": 2 * cfg.bed.gravity})
