@@ -37,9 +37,11 @@ DROP_ITERATIONS_PER_LAYER = 60 / 36
 (doubling them changes nothing), while a pile of 72 needs more than 60 (docs/validation.md, section 1)."""
 MIN_DROP_ITERATIONS = 60
 """No bed gets fewer: that shallower piles converge with fewer is not shown."""
+TOP_SPEED = 7.0
+"""The studies' top impact speed [sqrt(g D_b)]: a sweep's max_speed by default."""
 MAX_STEP_TRAVEL = 0.14
-"""Grain diameters that a projectile at 7 sqrt(g D_b), the studies' top speed, may move in one pymunk step: the
-default's 0.139 is converged in dt, 0.21 (12 grains across at 1e-4 s) is not, 0.14 there is (docs/resolution.md)."""
+"""Grain diameters that a projectile at TOP_SPEED may move in one pymunk step: the default's 0.139 is
+converged in dt, 0.21 (12 grains across at 1e-4 s) is not, 0.14 there is (docs/resolution.md)."""
 
 
 def grain_layers(bed: "BedSpec") -> float:
@@ -369,7 +371,7 @@ class Config:
             # one warning per process and message (the default filter), however many configs repeat it
             warnings.warn(f"solver.iterations = {self.solver.iterations} is below the {rule} that a pile "
                           f"{grain_layers(bed):g} grain layers deep needs (solver.iterations = 'auto' follows it)")
-        travel = 7 * math.sqrt(bed.gravity * proj.diameter) * self.solver.dt / bed.grain_diameter
+        travel = TOP_SPEED * math.sqrt(bed.gravity * proj.diameter) * self.solver.dt / bed.grain_diameter
         if self.solver.engine == "pymunk" and travel > MAX_STEP_TRAVEL + 1e-9:
             warnings.warn(f"solver.dt = {self.solver.dt:g} s: a projectile at 7 sqrt(g D_b) moves {travel:.2f} grain "
                           f"diameters a step, more than the {MAX_STEP_TRAVEL} converged in dt; solver.dt = "

@@ -32,5 +32,5 @@ from .result import PAPER_3D, DepthCoefficient, ForceLawResult, analyze
 __all__ = ["AnalysisError", "AnalysisOptions", "Consequences", "DepthCoefficient", "DepthPoints", "DepthScatter",
            "DropData", "ForceLawResult", "LineFit", "MIN_REALIZATIONS", "PAPER_3D", "PooledFit", "StopTimes",
            "analyze", "collapse_samples", "depth_drift", "depth_drift_interval", "depth_scatter", "drop_data",
-           "fit_linear_friction", "forcelaw", "joint_fit", "mean_over_realizations", "paired_depth_changes", "per_depth_fits", "pooled_ratios",
-           "resamples", "standard_error", "widest_error"]
+           "fit_linear_friction", "forcelaw", "joint_fit", "mean_over_realizations", "paired_depth_changes",
+           "per_depth_fits", "pooled_ratios", "resamples", "standard_error", "widest_error"]

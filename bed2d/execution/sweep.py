@@ -37,7 +37,7 @@ import numpy as np
 from .executors import BackendError, InlineExecutor, default_workers, open_backend
 from ..progress import Progress
 from ..record import RUN_FILE, STORE_RUNS, STORE_TABLE, Run, atomic_write, versions
-from ..spec import G, Config, ConfigError, did_you_mean, read_toml, with_overrides
+from ..spec import G, TOP_SPEED, Config, ConfigError, did_you_mean, read_toml, with_overrides
 
 RUNS_DIR = STORE_RUNS
 FAILED_DIR = "failed"
@@ -101,7 +101,7 @@ class SweepSpec:
 
     seeds: tuple[int, ...] = (1, 2)
     speeds: int = 8
-    max_speed: float = 7.0
+    max_speed: float = TOP_SPEED
     heights: tuple[float, ...] = ()
     x_offsets: tuple[float, ...] = ()
     axes: dict[str, tuple] = field(default_factory=dict)

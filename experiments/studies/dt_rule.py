@@ -6,8 +6,9 @@
 Every --dts value drops onto the beds the configuration's own solver settles (bed2d.sim.cache.share_beds),
 so the drops differ in the drop phase's time step alone; the first value is the reference. For each
 other value and impact speed [sqrt(g D_b)]: the paired relative change of the final depth over the beds
-with its standard error, and the top speed's travel per step in grain diameters, v dt / d. Finished drops
-are kept: a second call adds what is missing (speed by speed, so a stopped call keeps whole pairs).
+with its standard error, and the projectile's travel per step at that speed, v dt / d [grain diameters].
+Finished drops are kept: a second call adds what is missing (speed by speed, so a stopped call keeps whole
+pairs).
 Writes dt_rule.csv (dt [s], speed [sqrt(g D_b)], v dt / d, final depth [D_b], change, its standard error,
 beds) in --out and prints it as a table.
 """
@@ -35,7 +36,8 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", type=Path, help="a bed2d TOML (default: the embedded configuration)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
-    ap.add_argument("--dts", type=float, nargs="+", required=True, help="drop time steps [s]; the first is the reference")
+    ap.add_argument("--dts", type=float, nargs="+", required=True,
+                    help="drop time steps [s]; the first is the reference")
     ap.add_argument("--speeds", type=float, nargs="+", default=[4.2, 7.0], help="impact speeds [sqrt(g D_b)]")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
@@ -72,7 +74,8 @@ def main(argv=None) -> int:
             writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
-    print("| dt [s] | v0 [V_c] | v0 dt / d | final depth [D_b] | change against the first | beds |\n|---|---|---|---|---|---|")
+    print("| dt [s] | v0 [V_c] | v0 dt / d | final depth [D_b] | change against the first | beds |\n"
+          "|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['dt']:.4g} | {r['speed/V_c']:g} | {r['v dt/d']:.3f} | {r['final_depth/D_b']:.3f} | "
               f"{100 * r['change']:+.1f} ± {100 * r['change_se']:.1f} % | {r['n_beds']} |")
