@@ -67,33 +67,41 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
 
 
 @pytest.mark.slow
-def test_dt_rule_study_pairs_each_time_step_on_the_same_beds_and_resumes(tmp_path, cache_dir):
+def test_solver_rule_study_pairs_each_setting_on_the_same_beds_and_resumes(tmp_path, cache_dir):
     import csv
     import tomli_w
     from bed2d.spec import quick_config
     config = tmp_path / "quick.toml"
     config.write_text(tomli_w.dumps(quick_config().to_dict()))
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
-    script = str(EXPERIMENTS / "studies" / "dt_rule.py")
+    script = str(EXPERIMENTS / "studies" / "solver_rule.py")
     args = [sys.executable, script, "--config", str(config), "--out", str(tmp_path / "out"), "--seeds", "1", "2",
-            "--speeds", "2", "--dts", "1e-4", "5e-5", "--workers", "1"]
+            "--speeds", "2", "--workers", "1", "--vary", "dt", "1e-4", "5e-5"]
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    csv_path = tmp_path / "out" / "dt_rule.csv"
+    csv_path = tmp_path / "out" / "solver_rule.csv"
     ref, half = csv.DictReader(csv_path.open())
     assert float(ref["change"]) == 0.0 and ref["n_beds"] == half["n_beds"] == "2"
     assert float(half["v dt/d"]) == pytest.approx(float(ref["v dt/d"]) / 2)
     assert float(half["final_depth/D_b"]) > 0 and np.isfinite(float(half["change_se"]))
-    assert "5e-05 | 2 |" in proc.stdout and str(csv_path) in proc.stdout
+    assert "5e-05 | 60 | 2 |" in proc.stdout and str(csv_path) in proc.stdout
     # the drops at dt/2 start from the reference's very grains, and a second call computes nothing again
     beds = [sorted(np.load(f)["position"].tobytes() for f in (tmp_path / "out" / "beds" / f"dt-{dt}").glob("*.npz"))
             for dt in ("0.0001", "5e-05")]
     again = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0 and "started" not in again.stderr and csv_path.read_text().count("\n") == 3
-    bad = subprocess.run([*args[:-5], "--dts", "1e-4"], capture_output=True, text=True, env=env, timeout=60)
-    assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [
-        "error: --dts 0.0001: at least two, each > 0 [s]"]
     assert len(beds[0]) == 2 and beds[0] == beds[1]
+    # iterations pair the same way; the reference may be the rule's
+    its = subprocess.run([*args[:-3], "iterations", "auto", "120"], capture_output=True, text=True, env=env,
+                         timeout=300)
+    assert its.returncode == 0, its.stderr[-2000:]
+    auto, doubled = csv.DictReader(csv_path.open())
+    assert (int(doubled["iterations"]), doubled["dt"]) == (120, auto["dt"]) and auto["iterations"] == "60"
+    for vary, rule in ((["dt", "1e-4"], "--vary dt 1e-4: a field of dt, iterations, then at least two values"),
+                       (["iterations", "auto", "1.5"], "--vary iterations 1.5: each an integer > 0 or 'auto'"),
+                       (["dt", "1e-4", "-1"], "--vary dt -1: each > 0 [s]")):
+        bad = subprocess.run([*args[:-4], "--vary", *vary], capture_output=True, text=True, env=env, timeout=60)
+        assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [f"error: {rule}"]
 
 
 def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
