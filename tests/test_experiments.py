@@ -91,15 +91,20 @@ def test_solver_rule_study_pairs_each_setting_on_the_same_beds_and_resumes(tmp_p
     again = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0 and "started" not in again.stderr and csv_path.read_text().count("\n") == 3
     assert len(beds[0]) == 2 and beds[0] == beds[1]
-    # iterations pair the same way; the reference may be the rule's
-    its = subprocess.run([*args[:-3], "iterations", "auto", "120"], capture_output=True, text=True, env=env,
-                         timeout=300)
+    # iterations pair the same way, here at another dt than the beds settled with; the reference is the rule's
+    its = subprocess.run([*args[:-3], "iterations", "auto", "120", "--drop-set", "solver.dt=5e-5"],
+                         capture_output=True, text=True, env=env, timeout=300)
     assert its.returncode == 0, its.stderr[-2000:]
     auto, doubled = csv.DictReader(csv_path.open())
-    assert (int(doubled["iterations"]), doubled["dt"]) == (120, auto["dt"]) and auto["iterations"] == "60"
+    assert (auto["iterations"], doubled["iterations"], auto["dt"], doubled["dt"]) == ("60", "120", "5e-05", "5e-05")
+    assert float(auto["final_depth/D_b"]) == float(half["final_depth/D_b"])  # the very drops of dt = 5e-5
+    assert sorted(np.load(f)["position"].tobytes()
+                  for f in (tmp_path / "out" / "beds" / "iterations-120").glob("*.npz")) == beds[0]
     for vary, rule in ((["dt", "1e-4"], "--vary dt 1e-4: a field of dt, iterations, then at least two values"),
                        (["iterations", "auto", "1.5"], "--vary iterations 1.5: each an integer > 0 or 'auto'"),
-                       (["dt", "1e-4", "-1"], "--vary dt -1: each > 0 [s]")):
+                       (["dt", "1e-4", "-1"], "--vary dt -1: each > 0 [s]"),
+                       (["dt", "1e-4", "5e-5", "--drop-set", "bed.seed=3"],
+                        "--drop-set bed.seed=3: only solver fields (solver.FIELD=VALUE)")):
         bad = subprocess.run([*args[:-4], "--vary", *vary], capture_output=True, text=True, env=env, timeout=60)
         assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [f"error: {rule}"]
 

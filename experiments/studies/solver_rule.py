@@ -1,11 +1,13 @@
 """The drop solver's time step or iterations against the final depth on the very same beds: is the rule converged?
 
     python experiments/studies/solver_rule.py [--config FILE] [--set section.field=value ...]
-        --vary dt 6.667e-5 3.333e-5 | --vary iterations auto 220
+        --vary dt 6.667e-5 3.333e-5 | --vary iterations auto 220 [--drop-set solver.dt=6.667e-5 ...]
         [--speeds 4.2 7] [--seeds 1 2 3 4] [--workers N] [--out experiments/output/solver_rule]
 
 Every --vary value drops onto the beds the configuration's own solver settles (bed2d.sim.cache.share_beds),
-so the drops differ in that one field of the drop phase alone; the first value is the reference. For each
+so the drops differ in that one field of the drop phase alone; the first value is the reference. --drop-set
+changes a solver field of every value's drops but not of the settling (iterations at another dt on the
+same beds). For each
 other value and impact speed [sqrt(g D_b)]: the paired relative change of the final depth over the beds
 with its standard error, and the projectile's travel per step at that speed, v dt / d [grain diameters].
 Finished drops are kept: a second call adds what is missing (speed by speed, so a stopped call keeps whole
@@ -29,7 +31,7 @@ from bed2d.execution.sweep import SweepSpec, height_for_speed, run_sweep
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.sim.cache import share_beds
-from bed2d.spec import AUTO, ConfigError, load_config
+from bed2d.spec import AUTO, ConfigError, load_config, with_overrides
 
 RULES = {"dt": "each > 0 [s]", "iterations": f"each an integer > 0 or {AUTO!r}"}
 
@@ -52,6 +54,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
     ap.add_argument("--vary", nargs="+", required=True, metavar=("FIELD", "VALUE"),
                     help=f"a drop solver field ({', '.join(RULES)}) and its values; the first is the reference")
+    ap.add_argument("--drop-set", action="append", default=[], metavar="solver.FIELD=VALUE",
+                    help="a solver field of every value's drops, not of the settling")
     ap.add_argument("--speeds", type=float, nargs="+", default=[4.2, 7.0], help="impact speeds [sqrt(g D_b)]")
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores)")
@@ -65,7 +69,10 @@ def main(argv=None) -> int:
         values = [solver_value(field, t) for t in texts]
         if any(v <= 0 for v in args.speeds):
             raise ConfigError(f"--speeds {' '.join(map(str, args.speeds))}: each must be > 0 [sqrt(g D_b)]")
-        configs = {v: base.replace(solver={field: v}) for v in values}
+        if not_solver := [s for s in args.drop_set if not s.startswith("solver.")]:
+            raise ConfigError(f"--drop-set {not_solver[0]}: only solver fields (solver.FIELD=VALUE)")
+        drops = with_overrides(base, args.drop_set)
+        configs = {v: drops.replace(solver={field: v}) for v in values}
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
