@@ -260,7 +260,8 @@ def figure4(res: ForceLawResult, out: Path) -> Path:
         d = res.drops[i]
         t = d.t[d.t >= 0]
         b.plot(t * 1e3, d.z[d.t >= 0] / D, color=col, lw=1.5, label=f"drop, |v$_0$| = {d.impact_speed:.2f} m/s")
-        zb, zp = (law.integrate([d.impact_speed], t_out=t)["z"][0] for law in (best, paper))
+        # z only up to the drop's last sample: integrating on to the law's t_max changes none of it
+        zb, zp = (law.integrate([d.impact_speed], t_out=t, t_max=t[-1])["z"][0] for law in (best, paper))
         b.plot(t * 1e3, zb / D, "--", color=col, lw=1)
         b.plot(t * 1e3, zp / D, ":", color=col, lw=1)
         zrows += [(d.label, ti, zi, zbi, zpi) for ti, zi, zbi, zpi in zip(t, d.z[d.t >= 0], zb, zp)]
