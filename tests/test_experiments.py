@@ -104,7 +104,9 @@ def test_solver_rule_study_pairs_each_setting_on_the_same_beds_and_resumes(tmp_p
                        (["iterations", "auto", "1.5"], "--vary iterations 1.5: each an integer > 0 or 'auto'"),
                        (["dt", "1e-4", "-1"], "--vary dt -1: each > 0 [s]"),
                        (["dt", "1e-4", "5e-5", "--drop-set", "bed.seed=3"],
-                        "--drop-set bed.seed=3: only solver fields (solver.FIELD=VALUE)")):
+                        "--drop-set bed.seed=3: only solver fields (solver.FIELD=VALUE)"),
+                       (["dt", "1e-4", "5e-5", "--drop-set", "solver.dt"],
+                        "--drop-set 'solver.dt': must look like section.field=value")):
         bad = subprocess.run([*args[:-4], "--vary", *vary], capture_output=True, text=True, env=env, timeout=60)
         assert bad.returncode == 2 and bad.stderr.strip().splitlines() == [f"error: {rule}"]
 

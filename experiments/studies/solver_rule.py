@@ -7,11 +7,10 @@
 Every --vary value drops onto the beds the configuration's own solver settles (bed2d.sim.cache.share_beds),
 so the drops differ in that one field of the drop phase alone; the first value is the reference. --drop-set
 changes a solver field of every value's drops but not of the settling (iterations at another dt on the
-same beds). For each
-other value and impact speed [sqrt(g D_b)]: the paired relative change of the final depth over the beds
-with its standard error, and the projectile's travel per step at that speed, v dt / d [grain diameters].
-Finished drops are kept: a second call adds what is missing (speed by speed, so a stopped call keeps whole
-pairs).
+same beds). For each other value and impact speed [sqrt(g D_b)]: the paired relative change of the final
+depth over the beds with its standard error, and the projectile's travel per step at that speed, v dt / d
+[grain diameters]. Finished drops are kept: a second call adds what is missing (speed by speed, so a
+stopped call keeps whole pairs).
 Writes solver_rule.csv (dt [s], iterations, speed [sqrt(g D_b)], v dt / d, final depth [D_b], change, its
 standard error, beds) in --out and prints it as a table.
 """
@@ -71,7 +70,10 @@ def main(argv=None) -> int:
             raise ConfigError(f"--speeds {' '.join(map(str, args.speeds))}: each must be > 0 [sqrt(g D_b)]")
         if not_solver := [s for s in args.drop_set if not s.startswith("solver.")]:
             raise ConfigError(f"--drop-set {not_solver[0]}: only solver fields (solver.FIELD=VALUE)")
-        drops = with_overrides(base, args.drop_set)
+        try:
+            drops = with_overrides(base, args.drop_set)
+        except ConfigError as exc:   # its message names --set, the option it is written for
+            raise ConfigError(str(exc).replace("--set", "--drop-set", 1)) from None
         configs = {v: drops.replace(solver={field: v}) for v in values}
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
