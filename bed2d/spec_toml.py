@@ -44,14 +44,15 @@ def load_config(path: str | Path | None = None, overrides: list[str] | None = No
     return with_overrides(cfg, overrides or [])
 
 
-def with_overrides(cfg: Config, overrides: list[str]) -> Config:
-    """Apply ``section.field=value`` strings (values parsed as TOML, else as strings)."""
+def with_overrides(cfg: Config, overrides: list[str], option: str = "--set") -> Config:
+    """Apply ``section.field=value`` strings (values parsed as TOML, else as strings); a malformed one's
+    error names ``option``, the command-line option it came from."""
     data = cfg.to_dict()
     for item in overrides:
         key, sep, raw = item.partition("=")
         section, dot, name = key.strip().partition(".")
         if not sep or not dot:
-            raise ConfigError(f"--set {item!r}: must look like section.field=value")
+            raise ConfigError(f"{option} {item!r}: must look like section.field=value")
         if section not in data:
             raise ConfigError(f"{section}: unknown section{did_you_mean(section, data)}")
         if name not in data[section]:

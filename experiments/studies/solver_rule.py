@@ -70,10 +70,7 @@ def main(argv=None) -> int:
             raise ConfigError(f"--speeds {' '.join(map(str, args.speeds))}: each must be > 0 [sqrt(g D_b)]")
         if not_solver := [s for s in args.drop_set if not s.startswith("solver.")]:
             raise ConfigError(f"--drop-set {not_solver[0]}: only solver fields (solver.FIELD=VALUE)")
-        try:
-            drops = with_overrides(base, args.drop_set)
-        except ConfigError as exc:   # its message names --set, the option it is written for
-            raise ConfigError(str(exc).replace("--set", "--drop-set", 1)) from None
+        drops = with_overrides(base, args.drop_set, option="--drop-set")
         configs = {v: drops.replace(solver={field: v}) for v in values}
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
