@@ -164,7 +164,7 @@ class BedSpec(_Spec):
     @property
     def settled_again(self) -> bool:
         """Whether the bed is settled again at bed.friction after it is made: a pour above the drop's
-        friction (grains' or walls') leaves a bed not at rest at it (experiments/studies/resettle.py: poured
+        friction (grains' or walls') leaves a bed not at rest at it (experiments/studies/packing/resettle.py: poured
         at 0.66-2, it compacted by 0.002-0.019 under the impact point in 80-170 ms). One made at a lower
         friction is at rest at a higher one."""
         return self.pour_friction != "same" and self.pour_friction > min(self.friction, self.wall_friction)

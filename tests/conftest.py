@@ -1,10 +1,16 @@
 """Shared fixtures: a tiny bed (about 120 grains) that settles in a few seconds, cached per test session."""
 
 import os
+import sys
+from pathlib import Path
 
 import pytest
 
 from bed2d.spec import Config, quick_config
+
+EXPERIMENTS = Path(__file__).parents[1] / "experiments"
+STUDIES = EXPERIMENTS / "studies"
+sys.path.insert(0, str(STUDIES))  # a study folder is a package, as its entry points import it
 
 
 def tiny_config(**sections) -> Config:

@@ -1,4 +1,4 @@
-"""The DEM cross-check (experiments/dem_crosscheck.py): its soft model, its bed import, its record, its tables."""
+"""The DEM cross-check (experiments/studies/dem/run.py): its soft model, its bed import, its record, its tables."""
 
 import csv
 import math
@@ -11,8 +11,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-EXPERIMENTS = Path(__file__).parents[1] / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
+from conftest import STUDIES
+
+SCRIPT = STUDIES / "dem" / "run.py"
 
 from dem import soft_sphere  # noqa: E402
 from dem.soft_sphere import SoftModel, came_to_rest, dem_record, touching_radii  # noqa: E402
@@ -139,14 +140,14 @@ def test_a_packing_target_is_reached_on_bed2ds_beds_that_the_dem_then_settles(ca
 
 
 def test_bad_arguments_are_one_line_errors(cache_dir):
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--overlap", "0"],
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--overlap", "0"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip() == "error: --overlap = 0.0: must be in (0, 0.2)"
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--set",
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--set",
                            "projectile.shape=plate"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "the DEM drops a freely turning disk" in proc.stderr
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--set",
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--set",
                            "bed.packing_fraction=0.95"], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)})
     *searched, error = proc.stderr.strip().splitlines()   # the search's progress, then one line
@@ -155,7 +156,7 @@ def test_bad_arguments_are_one_line_errors(cache_dir):
 
 
 def _crosscheck(out, env, *args):
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "dem_crosscheck.py"), "--quick", "--speeds", "3",
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--quick", "--speeds", "3",
                            "--out", str(out), *args], capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout, list(csv.DictReader((out / "dem_crosscheck.csv").open()))
@@ -224,7 +225,7 @@ def test_run_folders_are_keyed_by_the_whole_setup():
 def test_the_tables_read_this_configuration_only_and_leave_out_runs_not_at_rest(tiny_runs, tmp_path):
     from dataclasses import replace
 
-    from dem.tables import TABLE_COLUMNS, write_tables
+    from dem.report import TABLE_COLUMNS, write_tables
 
     from bed2d.record import Run
     base = tiny_runs[0.05].config

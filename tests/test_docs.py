@@ -1,8 +1,10 @@
 """The docs match the code: sizes, commands that parse, tolerances from the constants, no work history."""
 
+import json
 import re
 import shlex
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -75,6 +77,46 @@ def test_readme_states_the_trend_rules_of_the_code():
 def test_readme_paths_exist():
     for path in re.findall(r"(?:experiments|docs|benchmarks)/[\w/]+\.(?:py|md)", README):
         assert (ROOT / path).exists(), path
+
+
+DOCUMENTS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "experiments").rglob("README.md"))]
+SCRIPT_COMMAND = re.compile(r"python (experiments/[\w/]+\.py|benchmarks/\w+\.py)([^`\n]*)")
+HELP_OF_EACH = """
+import contextlib, io, json, runpy, sys
+out = {}
+for script in sys.argv[1:]:
+    buf = io.StringIO()
+    sys.argv, path = [script, "--help"], list(sys.path)
+    sys.path.insert(0, script.rpartition("/")[0])  # as `python SCRIPT` puts its folder first
+    with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):
+        runpy.run_path(script, run_name="__main__")
+    sys.path[:] = path
+    out[script] = buf.getvalue()
+print(json.dumps(out))
+"""
+
+
+def test_every_script_command_in_the_docs_exists_with_its_options():
+    """README.md's, docs/'s and the studies' READMEs' `python experiments/...py --option ...` lines name a
+    script that exists and options its --help lists (every script's --help in one interpreter)."""
+    commands = []
+    for doc in DOCUMENTS:
+        for n, line in enumerate(doc.read_text().splitlines(), 1):
+            for script, rest in SCRIPT_COMMAND.findall(line):
+                if "FOLDER" not in script:
+                    options = re.findall(r"(?<![\w-])--[a-z][\w-]*", rest)
+                    commands.append((f"{doc.relative_to(ROOT)}:{n}", script, options))
+    scripts = sorted({script for _, script, _ in commands})
+    missing = [f"{where}: {script}" for where, script, _ in commands if not (ROOT / script).is_file()]
+    assert not missing, "\n".join(missing)
+    proc = subprocess.run([sys.executable, "-c", HELP_OF_EACH, *scripts], cwd=ROOT, capture_output=True, text=True,
+                          timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    helps = json.loads(proc.stdout.splitlines()[-1])
+    unknown = [f"{where}: {script} {option}" for where, script, options in commands for option in options
+               if option not in helps[script]]
+    assert not unknown, "\n".join(unknown)
+    assert len(scripts) >= 20
 
 
 def test_the_readme_sweep_table_is_a_valid_sweep(tmp_path):

@@ -8,11 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-EXPERIMENTS = Path(__file__).parents[1] / "experiments"
+from conftest import EXPERIMENTS, STUDIES
+
 SCRIPTS = sorted(p for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_"))
-OWN_TESTS = {"scaling.py": "test_scaling.py", "dem_crosscheck.py": "test_dem_crosscheck.py",
-             "resolution.py": "test_resolution.py", "shapes.py": "test_shapes.py"}
-"""Scripts whose --quick run is a test of its own (which also checks what they print): not run twice."""
 
 
 def test_there_are_quick_experiments_and_each_is_short():
@@ -22,7 +20,7 @@ def test_there_are_quick_experiments_and_each_is_short():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("script", [p for p in SCRIPTS if p.name not in OWN_TESTS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: p.stem)
 def test_script_runs_quick(script, tmp_path, cache_dir):
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     proc = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], capture_output=True,
@@ -43,7 +41,7 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     config = tmp_path / "quick.toml"
     config.write_text(tomli_w.dumps(quick_config().to_dict()))
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
+    proc = subprocess.run([sys.executable, str(STUDIES / "convergence" / "drop_solver.py"), "--config", str(config),
                            "--out", str(tmp_path / "out"), "--seeds", "1", "2", "3", "--heights", "2",
                            "--arms", "freeze_beyond_5", "rest_time_0.01", "--depths", "0.25", "0.5", "--workers", "1"],
                           capture_output=True, text=True, env=env, timeout=300)
@@ -58,7 +56,7 @@ def test_drop_solver_study_pairs_a_drop_setting_on_the_same_beds(tmp_path, cache
     assert {d["arm"] for d in drops} == {"reference", "freeze_beyond_5", "rest_time_0.01"} and len(drops) == 18
     assert {d["engine"] for d in drops} == {"pymunk"} and all(float(d["final_depth"]) > 0 for d in drops)
     # the entry transient of the same drops, arm against reference, pair by pair
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "entry_transient.py"), str(tmp_path / "out"),
+    proc = subprocess.run([sys.executable, str(STUDIES / "convergence" / "entry_transient.py"), str(tmp_path / "out"),
                            "--arms", "freeze_beyond_5"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = list(csv.DictReader((tmp_path / "out" / "entry_transient.csv").open()))
@@ -74,7 +72,7 @@ def test_solver_rule_study_pairs_each_setting_on_the_same_beds_and_resumes(tmp_p
     config = tmp_path / "quick.toml"
     config.write_text(tomli_w.dumps(quick_config().to_dict()))
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
-    script = str(EXPERIMENTS / "studies" / "solver_rule.py")
+    script = str(STUDIES / "resolution" / "solver_rule.py")
     args = [sys.executable, script, "--config", str(config), "--out", str(tmp_path / "out"), "--seeds", "1", "2",
             "--speeds", "2", "--workers", "1", "--vary", "dt", "1e-4", "5e-5"]
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
@@ -112,11 +110,7 @@ def test_solver_rule_study_pairs_each_setting_on_the_same_beds_and_resumes(tmp_p
 
 
 def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
-    import importlib.util
-    path = EXPERIMENTS / "studies" / "rest_time.py"
-    spec = importlib.util.spec_from_file_location("rest_time", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from convergence import rest_time as module
     run = tiny_runs[0.3]
     whole, n = module.cut(run, run.config.drop.rest_time)
     assert abs(n - len(run.trajectory.t)) <= 2  # the recorded rule, to within the bias velocity's step or two
@@ -127,21 +121,13 @@ def test_rest_time_study_cuts_each_drop_where_a_shorter_rest_ends_it(tiny_runs):
     assert np.array_equal(short.z, run.trajectory.z[:m])  # a prefix of the same drop
 
 
-def _study(name):
-    import importlib.util
-    spec = importlib.util.spec_from_file_location(name, EXPERIMENTS / "studies" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_stop_time_in_t_c_and_v_c_does_not_see_gravity(tiny_runs):
     # the same drop in time units twice as short (4 g): in T_c and V_c the stop-time rule reads one t_stop/T_c
     import math
     from dataclasses import replace
     from types import SimpleNamespace
     from bed2d import Config
-    study = _study("stop_time_units")
+    from scaling import stop_time_units as study
     d_b, g0 = Config().projectile.diameter, Config().bed.gravity
     t_c0, v_c0 = study.default_scales()
     tr = replace(tiny_runs[0.3].trajectory, diameter=d_b, gravity=g0, a_smooth=None)
@@ -155,7 +141,7 @@ def test_stop_time_in_t_c_and_v_c_does_not_see_gravity(tiny_runs):
 
 def test_entry_transient_pairs_each_impact_point_and_errs_over_beds():
     from types import SimpleNamespace
-    study = _study("entry_transient")
+    from convergence import entry_transient as study
 
     def e(ratio):
         return SimpleNamespace(speed_ratio=ratio, duration=1e-3, depth=1e-3, peak=100.0)
@@ -180,7 +166,7 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     config.write_text(tomli_w.dumps(quick_config().to_dict()))
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "drop_solver.py"), "--config", str(config),
+    proc = subprocess.run([sys.executable, str(STUDIES / "convergence" / "drop_solver.py"), "--config", str(config),
                            "--out", str(out), "--seeds", "1", "2", "3", "--heights", "4", "--arms", "box2d",
                            "--depths", "0.25", "0.5", "--workers", "1"],
                           capture_output=True, text=True, env=env, timeout=300)
@@ -197,7 +183,7 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     table = tmp_path / "engines.csv"
     table.write_text("engine,arm,configuration,seed,impact_speed,final_depth,stop_time,wall_time\n"
                      "pymunk,reference,other,1,0.5,0.01,0.1,10\n")
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+    proc = subprocess.run([sys.executable, str(STUDIES / "engines" / "run.py"), str(out),
                            "--dem", str(dem), "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -214,11 +200,11 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     assert [r["configuration"] for r in rows].count("other") == 1  # other configurations' rows are kept
     quick = [r for r in rows if r["configuration"] == "quick"]
     assert len(quick) == 24 and {r["engine"] for r in quick} == {"pymunk", "box2d"}
-    again = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+    again = subprocess.run([sys.executable, str(STUDIES / "engines" / "run.py"), str(out),
                             "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and len(list(csv.DictReader(table.open()))) == 25  # replaced, not appended
-    bad = subprocess.run([sys.executable, str(EXPERIMENTS / "studies" / "engine_agreement.py"), str(out),
+    bad = subprocess.run([sys.executable, str(STUDIES / "engines" / "run.py"), str(out),
                           "--arms", "box2d_hertz_10k"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--arms: no drops of box2d_hertz_10k" in bad.stderr
 
@@ -226,7 +212,7 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
 def test_the_resettle_study_finds_a_frictionless_bed_at_rest_at_the_drop_friction(cache_dir):
     # a packing made at a lower friction stays at rest at a higher one (one made above it bed2d settles
     # again: tests/test_preparation.py); a bad field exits 2 with one line
-    script = EXPERIMENTS / "studies" / "resettle.py"
+    script = STUDIES / "packing" / "resettle.py"
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     proc = subprocess.run([sys.executable, str(script), "--quick", "--set", "bed.pour_friction=0", "--seeds", "1"],
                           capture_output=True, text=True, env=env, timeout=300)

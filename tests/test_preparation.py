@@ -17,7 +17,7 @@ from bed2d.sim.bed import build_bed, packing_under
 from bed2d.sim.engine import make_engine
 from bed2d.sim.geometry import area_fraction, contact_numbers
 from bed2d.spec import BedSpec, ConfigError, with_overrides
-from conftest import tiny_config
+from conftest import STUDIES, tiny_config
 
 
 def calls_to(monkeypatch, method: str) -> list:
@@ -209,7 +209,7 @@ def test_a_sweep_reaches_the_target_on_each_bed_and_analyses_them_as_one_experim
 
 @pytest.mark.slow
 def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache_dir):
-    script = Path(__file__).parents[1] / "experiments" / "studies" / "fill_depth.py"
+    script = STUDIES / "convergence" / "fill_depth.py"
     proc = subprocess.run([sys.executable, str(script), "--quick", "--out", str(tmp_path)], capture_output=True,
                           text=True, env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -221,7 +221,7 @@ def test_the_fill_depth_study_prepares_both_fills_to_one_packing(tmp_path, cache
 
 
 def test_the_packing_study_by_protocol_measures_what_each_preparation_reaches(tmp_path, cache_dir):
-    script = Path(__file__).parents[1] / "experiments" / "packing.py"
+    script = STUDIES / "packing" / "run.py"
     proc = subprocess.run([sys.executable, str(script), "--quick", "--protocols", "default", "pour_friction-0",
                            "--seeds", "1", "2", "--out", str(tmp_path)], capture_output=True, text=True,
                           env={**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}, timeout=300)
@@ -263,7 +263,7 @@ def test_a_slow_deposition_settles_under_its_drag_then_again_without_it(monkeypa
         BedSpec(pour_drag=200.0)
     drags = calls_to(monkeypatch, "set_drag")
     slow = build_bed(dataclasses.replace(cfg.bed, pour_drag=90.0), cfg.solver)
-    assert drags == [90.0, 0.0] and slow.settled   # how loose it packs: experiments/packing.py --range
+    assert drags == [90.0, 0.0] and slow.settled   # how loose it packs: experiments/studies/packing/run.py --range
     assert slow.settle_time > build_bed(cfg.bed, cfg.solver).settle_time          # it sank slowly
 
 

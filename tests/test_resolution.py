@@ -1,4 +1,4 @@
-"""The resolution study (experiments/resolution.py): its settings, its limit fits, its solver arms, its pipeline."""
+"""The resolution study (experiments/studies/resolution/run.py): its settings, its limit fits, its solver arms, its pipeline."""
 
 import csv
 import math
@@ -11,17 +11,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-EXPERIMENTS = Path(__file__).parents[1] / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
+from conftest import STUDIES
 
-from resolution_study import GRAINS, SIZE, arm_spec, fit_saturating, in_order, kept, limits, stored_in  # noqa: E402
-from scaling_laws.study import MIN_WIDTH_IN_DB, setting_config, write_csv  # noqa: E402
+from resolution.study import GRAINS, SIZE, arm_spec, fit_saturating, in_order, kept, limits, stored_in  # noqa: E402
+from scaling.study import MIN_WIDTH_IN_DB, setting_config, write_csv  # noqa: E402
 
 from bed2d import Config  # noqa: E402
 from bed2d.analysis import paired_depth_changes  # noqa: E402
 from bed2d.execution.sweep import RUNS_DIR, SweepSpec, run_key  # noqa: E402
 
-SCRIPT = str(EXPERIMENTS / "resolution.py")
+SCRIPT = str(STUDIES / "resolution" / "run.py")
 
 
 def test_the_grains_family_keeps_the_projectile_and_the_size_family_the_grains():

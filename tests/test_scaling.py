@@ -1,4 +1,4 @@
-"""The scaling study (experiments/scaling.py): its settings, its power-law fits, and its pipeline on a tiny grid."""
+"""The scaling study (experiments/studies/scaling/run.py): its settings, its power-law fits, and its pipeline on a tiny grid."""
 
 import csv
 import math
@@ -10,10 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-EXPERIMENTS = Path(__file__).parents[1] / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
+from conftest import STUDIES
 
-from scaling_laws.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
+from scaling.study import (CONTROLS, FLOOR_CLEARANCE_IN_DB, MIN_WIDTH_IN_DB, collapse_points,  # noqa: E402
                                 collapse_scatter, control_values, deepened, expected_depth, fit_power_law,
                                 height_exponents, setting_config)
 
@@ -129,7 +128,7 @@ def test_failed_drops_through_or_against_the_floor_deepen_the_pile():
 
 
 def test_deepening_stops_at_its_limit_and_says_so(monkeypatch):
-    import scaling_laws.study as study
+    import scaling.study as study
     piles = []
 
     def sweep(cfg, spec, out, **kwargs):  # every drop goes through the floor, however deep the pile
@@ -145,7 +144,7 @@ def test_deepening_stops_at_its_limit_and_says_so(monkeypatch):
 
 
 def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_path):
-    script = str(EXPERIMENTS / "scaling.py")
+    script = str(STUDIES / "scaling" / "run.py")
     proc = subprocess.run([sys.executable, script, "--controls", "temperature", "--plan"],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "--controls temperature" in proc.stderr
@@ -162,7 +161,7 @@ def test_an_unknown_control_is_a_one_line_error_and_the_plan_runs_nothing(tmp_pa
 
 
 def test_the_base_configuration_runs_once_though_every_control_holds_it():
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--plan"],
+    proc = subprocess.run([sys.executable, str(STUDIES / "scaling" / "run.py"), "--plan"],
                           capture_output=True, text=True, timeout=60)
     lines = proc.stdout.splitlines()
     reused = [line.split(":")[0] for line in lines if "drops reused" in line]
@@ -173,7 +172,7 @@ def test_the_base_configuration_runs_once_though_every_control_holds_it():
 @pytest.mark.slow
 def test_the_tiny_study_writes_a_csv_and_exponents_that_agree(tmp_path, cache_dir):
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "scaling.py"), "--quick", "--controls", "density",
+    proc = subprocess.run([sys.executable, str(STUDIES / "scaling" / "run.py"), "--quick", "--controls", "density",
                            "--out", str(tmp_path)], capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert str(tmp_path) in proc.stdout and "Traceback" not in proc.stderr   # it says where its output is

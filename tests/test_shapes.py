@@ -257,12 +257,11 @@ def test_the_command_line_drops_a_nose_and_animates_a_plate(tmp_path):
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "projectile.half_angle = 95.0" in proc.stderr
 
 
-EXPERIMENTS = Path(__file__).parents[1] / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))   # the study's parts, as tests/test_resolution.py imports its own
+from conftest import STUDIES  # noqa: E402
 
 
 def test_the_shape_study_plans_every_shape_and_refuses_an_unknown_one(tmp_path):
-    script = str(EXPERIMENTS / "shapes.py")
+    script = str(STUDIES / "shapes" / "run.py")
     proc = subprocess.run([sys.executable, script, "--plan", "--out", str(tmp_path)], capture_output=True, text=True,
                           timeout=60)
     names = [line.split(":")[0] for line in proc.stdout.splitlines()[:-1]]
@@ -289,7 +288,7 @@ def test_the_shape_study_plans_every_shape_and_refuses_an_unknown_one(tmp_path):
 @pytest.mark.slow
 def test_the_quick_shape_study_fixes_or_frees_the_turn_as_asked(tmp_path, cache_dir):
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
-    proc = subprocess.run([sys.executable, str(EXPERIMENTS / "shapes.py"), "--quick", "--out", str(tmp_path)],
+    proc = subprocess.run([sys.executable, str(STUDIES / "shapes" / "run.py"), "--quick", "--out", str(tmp_path)],
                           capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert str(tmp_path) in proc.stdout and (tmp_path / "shapes.png").exists()
@@ -308,7 +307,7 @@ def test_the_quick_shape_study_fixes_or_frees_the_turn_as_asked(tmp_path, cache_
     assert 0 < float(free["turn_onset/final_depth"]) <= 1 and float(free["turn_onset/W"]) > 0
     # one setting again, merged into the very folder: the table comes back whole, in order and unchanged
     table = (tmp_path / "shapes.csv").read_text()
-    again = subprocess.run([sys.executable, str(EXPERIMENTS / "shapes.py"), "--quick", "--settings", "nose-30",
+    again = subprocess.run([sys.executable, str(STUDIES / "shapes" / "run.py"), "--quick", "--settings", "nose-30",
                             "--merge", str(tmp_path), "--out", str(tmp_path)], capture_output=True, text=True,
                            env=env, timeout=600)
     assert again.returncode == 0, again.stderr[-2000:]
@@ -316,7 +315,7 @@ def test_the_quick_shape_study_fixes_or_frees_the_turn_as_asked(tmp_path, cache_
 
 
 def test_a_free_nose_starts_in_the_pile_its_fixed_sibling_needed_where_that_is_deeper():
-    from shape_study import SETTINGS, as_deep_as_fixed, setting
+    from shapes.study import SETTINGS, as_deep_as_fixed, setting
     base = Config()
     free = setting(base, "nose-30-free-tilt-5", 7.0, box_rules=True)
     w = free.projectile.diameter

@@ -6,6 +6,7 @@ same beds; about 20 minutes on 2 cores) are computed once per test session throu
 exactly as a user's CI would.
 """
 
+import importlib
 import json
 import math
 import re
@@ -124,21 +125,8 @@ def test_check_exits_1_on_a_coarse_configuration(tmp_path, cache_dir, capsys):
         assert re.search(rf"^{re.escape(label)} .*{'PASS' if t['passed'] else 'FAIL'}", out, re.M), label
 
 
-def load_experiment(name: str):
-    """An experiments/ script as a module (they are scripts, not a package)."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-    path = Path(__file__).parents[1] / "experiments" / "studies" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
-    module = load_experiment("check_reliability")
+    module = importlib.import_module("reliability.check_reliability")
     assert module.seed_groups([5, 1, 3, 2, 4, 1, 7], 2) == [(1, 2), (3, 4), (5, 7)]
     assert module.seed_groups([1, 2], 3) == []
     rows = module.check_groups(synthetic_drops(noise=5.0, seeds=(0, 1, 2, 3, 4)), 2, AnalysisOptions(n_bootstrap=50))
@@ -152,14 +140,14 @@ def test_check_reliability_runs_the_checks_on_each_disjoint_seed_set():
 
 
 def test_check_reliability_refuses_a_set_size_below_one(tmp_path, capsys):
-    module = load_experiment("check_reliability")
+    module = importlib.import_module("reliability.check_reliability")
     with pytest.raises(SystemExit) as exc:
         module.main([str(tmp_path), "--group", "6", "0"])
     assert exc.value.code == 2 and "--group: must be at least 1, got 0" in capsys.readouterr().err
 
 
 def test_check_null_sets_recover_one_drag_coefficient_without_noise():
-    null = load_experiment("check_null")
+    null = importlib.import_module("reliability.check_null")
     exact = null.NullSpec(force_noise=0.0, bed_spread_c=0.0, bed_spread_k=0.0, step_noise=0.0, n_bootstrap=20)
     row = null.check_set(0, exact)
     # the surface excess ends at 0.5 D_b: below it the law has one c, and the fits find it
@@ -176,7 +164,7 @@ def test_check_null_sets_recover_one_drag_coefficient_without_noise():
 
 
 def test_check_null_main_writes_the_table_of_its_spec(tmp_path):
-    null = load_experiment("check_null")
+    null = importlib.import_module("reliability.check_null")
     assert null.main(["--sets", "1", "--workers", "1", "--bootstrap", "20", "--out", str(tmp_path)]) == 0
     text = (tmp_path / "check_null_none.md").read_text()
     assert "step noise 20 m/s^2" in text and "5% in k, 8% in c" in text and "| (c) |" in text
@@ -184,7 +172,7 @@ def test_check_null_main_writes_the_table_of_its_spec(tmp_path):
 
 
 def test_ensembles_resampled_interval_narrows_with_the_ensemble():
-    ens = load_experiment("ensembles")
+    ens = importlib.import_module("reliability.run")
     assert ens.realizations_needed(0.2, 8) == 32 and ens.realizations_needed(math.inf, 8) is None
     drops = []
     for seed in range(8):  # beds that differ: d1 alternates between realizations
@@ -202,7 +190,7 @@ def test_ensembles_resampled_interval_narrows_with_the_ensemble():
 
 
 def test_convergence_only_picks_fields_and_values_and_pairs_shared_beds():
-    conv = load_experiment("convergence")
+    conv = importlib.import_module("convergence.run")
     assert conv.parse_only(["bed.width=0.512", "bed.fill_depth"]) == {"bed.width": (0.512,), "bed.fill_depth": None}
     assert conv.parse_only(["solver.iterations=30", "solver.iterations=120"]) == {"solver.iterations": (30, 120)}
     for bad, why in (("bed.foo", "unknown field"), ("bed.width=0.3", "not one of the values"),

@@ -11,7 +11,7 @@ Each step of :func:`drop`, in order::
 
 The loop, the record, the stop rule and the failure checks are written once against
 :class:`bed2d.sim.engine.Engine`; the engine is solver.engine. The first-contact and rest rules
-(:class:`RestTest`) are also what the soft-sphere DEM of experiments/dem/ stops and records by.
+(:class:`RestTest`) are also what the soft-sphere DEM of experiments/studies/dem/ stops and records by.
 """
 
 from __future__ import annotations
