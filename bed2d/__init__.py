@@ -12,7 +12,9 @@ The pipeline, one subpackage a stage: :mod:`bed2d.sim` (pymunk: bed, drop), :mod
 
 from importlib import metadata
 
-from .spec import BedSpec, Config, ConfigError, DropSpec, ProjectileSpec, SolverSpec, load_config
+from .spec import BedSpec, Config, ConfigError, DropSpec, ProjectileSpec, SolverSpec
+
+from .spec_toml import load_config
 
 __version__ = metadata.version("bed2d")  # the one place it is set is pyproject.toml
 

@@ -15,7 +15,8 @@ from .analysis import AnalysisOptions
 from .execution.sweep import CHECK_SET, SweepSpec
 from .output.console import format_bed, format_gif, format_run, headline, sweep_report
 from .record.frames import DEFAULT_FRAME_INTERVAL, DEFAULT_PLAYBACK
-from .spec import Config, ConfigError, load_config
+from .spec import Config, ConfigError
+from .spec_toml import load_config
 
 EXIT_FAILED_RUN = 1
 EXIT_BAD_INPUT = 2
@@ -361,7 +362,7 @@ def check_bed_size(cfg: Config, force: bool) -> None:
 def check_engines(cfg: Config) -> None:
     """One line, before anything runs, when an engine the configuration needs is not installed."""
     import importlib.util
-    if "box2d" in (cfg.solver.engine, cfg.solver.settle_engine) and importlib.util.find_spec("pyb2d3") is None:
+    if "box2d" in cfg.solver.engines and importlib.util.find_spec("pyb2d3") is None:
         raise UsageError("solver.engine = 'box2d': pyb2d3 is not installed (pip install 'bed2d[box2d]')")
 
 

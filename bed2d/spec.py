@@ -5,6 +5,7 @@ its unit and the rule it must obey; rules are checked when the spec is made,
 so a bad value fails at once with a one-line :class:`ConfigError` that names
 the field, the value and the rule.
 
+>>> from bed2d.spec_toml import with_overrides
 >>> cfg = Config()
 >>> with_overrides(cfg, ["projectile.diameter=0.02"]).projectile.diameter
 0.02
@@ -17,14 +18,14 @@ bed2d.spec.ConfigError: bed.friction = -1.0: must be in [0, 2]
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from .shapes import SHAPES, unread_shape_field
-from .spec_fields import AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field
+from .spec_fields import (AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field,
+                          commented_toml, did_you_mean)
 
 G = 9.81
 """Earth's gravitational acceleration [m/s^2]: the default of bed.gravity."""
@@ -301,7 +302,7 @@ class SolverSpec(_Spec):
 
     def __post_init__(self):
         super().__post_init__()
-        phases = {self.engine, self.settle_engine}
+        phases = set(self.engines)
         defaults = {f.name: f.default for f in fields(self)}
         for engine, names in (("pymunk", PYMUNK_FIELDS), ("box2d", BOX2D_FIELDS)):
             if engine in phases:
@@ -326,6 +327,11 @@ class SolverSpec(_Spec):
     def settle_engine(self) -> str:
         """The engine that settles the bed (bed_engine, with 'same' resolved)."""
         return self.engine if self.bed_engine == "same" else self.bed_engine
+
+    @property
+    def engines(self) -> tuple[str, str]:
+        """(the drop's engine, the bed's): what a drop depends on, in the order its keys hold them."""
+        return self.engine, self.settle_engine
 
     def contact_hertz_for(self, dt: float | None = None) -> float:
         """box2d: contact_hertz [Hz], 'auto' resolved to Box2D's cap, an eighth of the sub-step rate."""
@@ -414,8 +420,7 @@ class Config:
 
     def to_toml(self, comments: bool = True) -> str:
         """The configuration as TOML; with comments, each field's unit and meaning."""
-        from .spec_toml import to_toml
-        return to_toml(self, comments)
+        return commented_toml(self, comments)
 
 
 def drop_solver_iterations(solver: SolverSpec, bed: BedSpec) -> int:
@@ -438,12 +443,3 @@ def quick_config(**sections: Any) -> Config:
         drop={"max_time": 0.4},
     )
     return base.replace(**sections) if sections else base
-
-
-def did_you_mean(word: str, options) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1)
-    return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(options)})"
-
-
-# reading TOML and --set overrides: bed2d/spec_toml.py, re-exported here (it needs Config above)
-from .spec_toml import load_config, read_toml, with_overrides  # noqa: E402,F401

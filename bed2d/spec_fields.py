@@ -3,8 +3,11 @@ a spec is made (re-exported by :mod:`bed2d.spec`)."""
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import field, fields
+
+import tomli_w
 
 AUTO = "auto"
 
@@ -69,3 +72,32 @@ class _Spec:
             object.__setattr__(self, f.name, value)
             if not meta["check"](value):
                 raise ConfigError(f"{name} = {value!r}: {meta['rule']}")
+
+
+def did_you_mean(word: str, options) -> str:
+    close = difflib.get_close_matches(word, list(options), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else f" (known: {', '.join(options)})"
+
+
+def commented_toml(config, comments: bool = True) -> str:
+    """A configuration (a dataclass of spec sections) as TOML; with comments, each field's unit and meaning."""
+    text = tomli_w.dumps(config.to_dict())
+    if not comments:
+        return text
+    docs = {}
+    for section in fields(config):
+        for f in fields(section.default_factory):
+            unit = f.metadata.get("unit", "")
+            unit = f" [{unit}]" if unit and unit not in ("", "1") else ""
+            docs[(section.name, f.name)] = f"{f.metadata.get('doc', '')}{unit}"
+    out, section = [], None
+    for line in text.splitlines():
+        if line.startswith("["):
+            section = line.strip("[]")
+        elif "=" in line and section:
+            key = line.split("=", 1)[0].strip()
+            doc = docs.get((section, key))
+            if doc:
+                line = f"{line:<32} # {doc}"
+        out.append(line)
+    return "\n".join(out) + "\n"

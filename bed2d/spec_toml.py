@@ -1,5 +1,5 @@
 """Configurations from TOML files and ``section.field=value`` overrides, and written back as commented TOML
-(re-exported by :mod:`bed2d.spec`).
+(the commented writer is :meth:`bed2d.spec.Config.to_toml`).
 
 >>> with_overrides(Config(), ["drop.height=0.2"]).drop.height
 0.2
@@ -8,13 +8,11 @@
 from __future__ import annotations
 
 import tomllib
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-import tomli_w
-
-from .spec import Config, ConfigError, did_you_mean
+from .spec import Config, ConfigError
+from .spec_fields import did_you_mean
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
@@ -68,27 +66,3 @@ def _parse_value(raw: str) -> Any:
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         return raw
-
-
-def to_toml(config: Config, comments: bool = True) -> str:
-    """The configuration as TOML; with comments, each field's unit and meaning."""
-    text = tomli_w.dumps(config.to_dict())
-    if not comments:
-        return text
-    docs = {}
-    for section in fields(config):
-        for f in fields(section.default_factory):
-            unit = f.metadata.get("unit", "")
-            unit = f" [{unit}]" if unit and unit not in ("", "1") else ""
-            docs[(section.name, f.name)] = f"{f.metadata.get('doc', '')}{unit}"
-    out, section = [], None
-    for line in text.splitlines():
-        if line.startswith("["):
-            section = line.strip("[]")
-        elif "=" in line and section:
-            key = line.split("=", 1)[0].strip()
-            doc = docs.get((section, key))
-            if doc:
-                line = f"{line:<32} # {doc}"
-        out.append(line)
-    return "\n".join(out) + "\n"

@@ -16,7 +16,8 @@ from bed2d.analysis import AnalysisOptions
 from bed2d.execution.pipelines import reproduce
 from bed2d.execution.sweep import SweepSpec
 from bed2d.progress import Progress
-from bed2d.spec import load_config, quick_config
+from bed2d.spec import quick_config
+from bed2d.spec_toml import load_config
 
 
 def main(argv=None) -> None:

@@ -16,7 +16,8 @@ from bed2d.sim import bed as bed_module
 from bed2d.sim.bed import build_bed, packing_under
 from bed2d.sim.engine import make_engine
 from bed2d.sim.geometry import area_fraction, contact_numbers
-from bed2d.spec import BedSpec, ConfigError, with_overrides
+from bed2d.spec import BedSpec, ConfigError
+from bed2d.spec_toml import with_overrides
 from conftest import STUDIES, tiny_config
 
 

@@ -3,7 +3,9 @@ import tomllib
 
 import pytest
 
-from bed2d.spec import Config, ConfigError, load_config, with_overrides
+from bed2d.spec import Config, ConfigError
+
+from bed2d.spec_toml import load_config, with_overrides
 
 
 def test_defaults_are_valid_and_documented():

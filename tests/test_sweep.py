@@ -312,9 +312,9 @@ def test_an_edit_to_one_engine_keeps_the_other_engines_keys(tmp_path):
     assert all(after[k] != before[k] for k in before if "box2d" in k)
     assert source.drop_source("box2d", "pymunk") == source.drop_source("pymunk", "box2d") != source.drop_source()
     cfg = tiny_config()
-    assert "pyb2d3" not in sweep.physics_versions(cfg) and sweep.physics_versions(cfg) == sweep.physics_versions()
+    assert "pyb2d3" not in source.drop_versions(cfg.solver) and source.drop_versions(cfg.solver) == source.drop_versions()
     box2d = cfg.replace(solver={"engine": "box2d", "bed_engine": "pymunk"})
-    assert sweep.physics_versions(box2d)["pyb2d3"] == source.engine_versions("box2d")["pyb2d3"]
+    assert source.drop_versions(box2d.solver)["pyb2d3"] == source.engine_versions("box2d")["pyb2d3"]
     assert run_key(box2d) != run_key(cfg)
 
 
@@ -324,9 +324,8 @@ def test_drops_of_another_bed2d_or_pymunk_version_are_computed_again(tmp_path, c
     first = run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir)
     assert first.computed == 2
     assert run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir).reused == 2
-    for other in ({"bed2d": "0.0.1", "pymunk": sweep.versions()["pymunk"]},
-                  {"bed2d": sweep.versions()["bed2d"], "pymunk": "6.0.0"}):
-        monkeypatch.setattr(sweep, "physics_versions", lambda cfg=None, other=other: other)
+    for other in ({**sweep.drop_versions(), "bed2d": "0.0.1"}, {**sweep.drop_versions(), "pymunk": "6.0.0"}):
+        monkeypatch.setattr(sweep, "drop_versions", lambda solver=None, other=other: other)
         again = run_drops(configs, tmp_path, workers=1, cache_dir=cache_dir)
         assert (again.computed, again.reused) == (2, 0), other
         assert {run_key(c) for c in configs} == {p.name for p in (tmp_path / RUNS_DIR).iterdir()} & {

@@ -36,8 +36,11 @@ import numpy as np
 
 from .executors import BackendError, InlineExecutor, default_workers, open_backend
 from ..progress import Progress
-from ..record import RUN_FILE, STORE_RUNS, STORE_TABLE, Run, atomic_write, versions
-from ..spec import G, TOP_SPEED, Config, ConfigError, did_you_mean, read_toml, with_overrides
+from ..record import RUN_FILE, STORE_RUNS, STORE_TABLE, Run, atomic_write
+from ..sim.source import drop_versions
+from ..spec import G, TOP_SPEED, Config, ConfigError
+from ..spec_fields import did_you_mean
+from ..spec_toml import read_toml, with_overrides
 
 RUNS_DIR = STORE_RUNS
 FAILED_DIR = "failed"
@@ -46,25 +49,14 @@ RESULT_FIELDS = ("status", "impact_speed", "final_depth", "stop_time", "accel_ju
 OWN_AXES = {"bed.seed": "seeds", "drop.height": "heights", "projectile.x_offset": "x_offsets"}
 
 
-def physics_versions(cfg: Config | None = None) -> dict[str, str]:
-    """What changes what ``cfg``'s drop computes (None: a pymunk drop): bed2d's, pymunk's and numpy's versions,
-    the digest of the simulator's source (:func:`bed2d.sim.source.drop_source`: an edit to the drop loop is
-    a new version) and the bindings of its engines (pyb2d3's for Box2D)."""
-    from ..sim.source import drop_source, engine_versions
-    v = versions()
-    engines = (cfg.solver.engine, cfg.solver.settle_engine) if cfg is not None else ("pymunk",)
-    return {"bed2d": v["bed2d"], "pymunk": v["pymunk"], "numpy": v["numpy"], "source": drop_source(*engines),
-            **engine_versions(*engines)}
-
-
 def run_key(cfg: Config) -> str:
     """Stable hash of a drop's full configuration (with 'auto' settings resolved) and of
-    :func:`physics_versions`.
+    :func:`bed2d.sim.source.drop_versions`, what run.json records.
 
     A store written by another version, or by an edited simulator, is therefore not reused: its drops
     get other keys and are computed again (and the old ones left where they are, unlisted).
     """
-    ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": physics_versions(cfg)}
+    ident = {"config": cfg.to_dict(), "drop_iterations": cfg.drop_iterations, "versions": drop_versions(cfg.solver)}
     return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:16]
 
 

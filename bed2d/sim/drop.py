@@ -25,12 +25,12 @@ import numpy as np
 
 from .bed import Bed, packing_under, settling_fields
 from ..progress import Progress
-from ..record import Run, versions
+from ..record import Run
 from .. import shapes
 from ..spec import Config, ProjectileSpec
 from ..record.trajectory import Trajectory
 from .engine import Engine, make_engine
-from .source import drop_source, engine_versions
+from .source import drop_versions
 from .writers import FrameRecorder
 from .projectile import projectile_mass
 
@@ -191,11 +191,9 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
                       status=status, gravity=spec.gravity, angle=data[:, 6], omega=data[:, 7])
     wall = time.perf_counter() - wall_start
     packing = packing_under(bed, x0, cfg.projectile.diameter)
-    engines = (cfg.solver.engine, cfg.solver.settle_engine)
     return Run(config=cfg, trajectory=traj, bed_stats={**bed.stats, **packing}, wall_time=wall, steps=n,
                iterations=engine.iterations, frozen_grains=most_frozen, peak_overlap=checker.peak_overlap,
-               versions={**versions(), "simulator_source": drop_source(*engines),
-                         **engine_versions(*engines)})
+               versions=drop_versions(cfg.solver))
 
 
 class FailureCheck:

@@ -12,6 +12,12 @@ import hashlib
 from functools import cache
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..record.run import versions
+
+if TYPE_CHECKING:
+    from ..spec import SolverSpec
 
 PACKAGE = Path(__file__).resolve().parent.parent
 ENGINE_MODULES = {"pymunk": "sim/engines/pymunk_engine.py", "box2d": "sim/engines/box2d_engine.py"}
@@ -48,6 +54,14 @@ def drop_source(engine: str = "pymunk", bed_engine: str | None = None) -> str:
     """Digest of :data:`DROP_MODULES` and the modules of the drop's ``engine`` and of its ``bed_engine``
     (None: the same)."""
     return source_digest(DROP_MODULES + engine_modules(engine, bed_engine or engine))
+
+
+def drop_versions(solver: SolverSpec | None = None) -> dict[str, str]:
+    """What a drop under ``solver`` (None: a pymunk drop) is computed with, as run.json records it and the sweep
+    store keys it: bed2d's, pymunk's, numpy's and Python's versions, the digest of the simulator's source
+    (an edit to the drop loop is a new version) and the bindings of its engines (pyb2d3's for Box2D)."""
+    engines = solver.engines if solver is not None else ("pymunk",)
+    return {**versions(), "simulator_source": drop_source(*engines), **engine_versions(*engines)}
 
 
 def engine_versions(*engines: str) -> dict[str, str]:

@@ -46,7 +46,8 @@ from bed2d.analysis.resampling import standard_error
 from bed2d.sim.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
-from bed2d.spec import G, Config, ConfigError, load_config
+from bed2d.spec import G, Config, ConfigError
+from bed2d.spec_toml import load_config
 from bed2d.execution.sweep import SweepSpec, run_sweep
 
 ARMS = {

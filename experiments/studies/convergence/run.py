@@ -45,7 +45,8 @@ from bed2d.analysis.resampling import standard_error
 from bed2d.sim.bed import settling_fields
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
-from bed2d.spec import G, Config, load_config
+from bed2d.spec import G, Config
+from bed2d.spec_toml import load_config
 from bed2d.execution.sweep import drop_configs, heights_for_speeds, run_drops, run_key
 
 TOLERANCE = 0.05

@@ -30,7 +30,9 @@ from dem.soft_sphere import (BOX2D, DEFAULT_MODEL, ENGINE, PREPARATIONS, SoftMod
                              run_crosscheck, seed_configs)
 from dem.report import write_tables
 
-from bed2d.spec import ConfigError, load_config, quick_config, with_overrides
+from bed2d.spec import ConfigError, quick_config
+
+from bed2d.spec_toml import load_config, with_overrides
 
 
 def check_args(args) -> None:

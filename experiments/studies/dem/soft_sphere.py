@@ -40,7 +40,8 @@ from scipy.optimize import linprog
 from scipy.spatial import cKDTree
 
 import bed2d
-from bed2d.execution.sweep import height_for_speed, physics_versions
+from bed2d.execution.sweep import height_for_speed
+from bed2d.sim.source import drop_versions
 from bed2d.progress import Progress
 from bed2d.record import Run, Trajectory, atomic_write
 from bed2d.sim.bed import Bed, poured_grains, with_stats
@@ -438,7 +439,7 @@ def setup_key(base: Config, **model) -> str:
     --quick), bed2d's physics versions and simulator source, and for the DEM its soft model, preparation,
     ranks, LAMMPS version and this module's digest. Folders are named by it, so a changed setting is computed anew and never
     reads another's runs."""
-    ident = {"config": base.to_dict(), "versions": physics_versions(base), **model}
+    ident = {"config": base.to_dict(), "versions": drop_versions(base.solver), **model}
     return hashlib.sha256(json.dumps(ident, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

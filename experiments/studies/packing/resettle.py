@@ -23,7 +23,8 @@ from bed2d.progress import Progress
 from bed2d.sim.bed import packing_under, settle, with_stats
 from bed2d.sim.engine import make_engine
 from bed2d.sim.packing import resolve_packing
-from bed2d.spec import ConfigError, quick_config, with_overrides
+from bed2d.spec import ConfigError, quick_config
+from bed2d.spec_toml import with_overrides
 
 
 def resettled(cfg: Config):

@@ -33,7 +33,8 @@ import numpy as np
 from bed2d.analysis import AnalysisOptions, PooledFit, analyze, resamples
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
-from bed2d.spec import G, load_config
+from bed2d.spec import G
+from bed2d.spec_toml import load_config
 from bed2d.execution.sweep import SweepSpec, run_sweep
 
 TARGET = 0.10

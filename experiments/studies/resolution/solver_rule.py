@@ -30,7 +30,8 @@ from bed2d.execution.sweep import SweepSpec, height_for_speed, run_sweep
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
 from bed2d.sim.cache import share_beds
-from bed2d.spec import AUTO, ConfigError, load_config, with_overrides
+from bed2d.spec import AUTO, ConfigError
+from bed2d.spec_toml import load_config, with_overrides
 
 RULES = {"dt": "each > 0 [s]", "iterations": f"each an integer > 0 or {AUTO!r}"}
 

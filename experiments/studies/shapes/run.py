@@ -30,7 +30,8 @@ from bed2d import Config
 from bed2d.analysis import AnalysisOptions
 from bed2d.execution.sweep import SweepSpec
 from bed2d.progress import Progress
-from bed2d.spec import ConfigError, quick_config, with_overrides
+from bed2d.spec import ConfigError, quick_config
+from bed2d.spec_toml import with_overrides
 
 
 def main(argv=None) -> int:
