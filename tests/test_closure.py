@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from bed2d.analysis import DropData, forcelaw
 from bed2d.analysis.closure import closure, compare_laws, energy_path, fit_law
-from bed2d.analysis.laws import FORMS, FittedLaw
+from bed2d.analysis.laws import FORMS, FittedLaw, integrate_laws
 from bed2d.analysis.transient import entry_transient
 from bed2d.spec import G
 
@@ -183,9 +183,9 @@ def test_drops_a_law_cannot_stop_count_against_its_z_score():
     assert c.summary()["not_stopped"] == 0 and c.summary()["z_rms/D_b_median"] < 0.01
     weak = FittedLaw(form=FORM["paper"], grid=np.zeros(0), F_coef=np.array([1.0]), c_coef=np.array([0.0]),
                      entry_speed_ratio=1.0, gravity=G)   # F = 1 m/s^2 per metre of depth: no drop stops in the caps
-    from bed2d.analysis.closure import _z_rms
-    caps = {"t_max": 0.5, "s_max": 0.1}
-    z = _z_rms(weak, drops, caps)
+    from bed2d.analysis.closure import _z_rms, _z_times
+    caps, t = {"t_max": 0.5, "s_max": 0.1}, _z_times(drops)
+    z = _z_rms(weak.integrate([d.impact_speed for d in drops], t_out=t, **caps), drops, t)
     assert np.isinf(z).all()  # from rest too: gravity beats F within the caps
     bad = replace(c, z_rms=z)
     assert bad.summary()["not_stopped"] == int(np.isinf(z).sum())
@@ -221,3 +221,22 @@ def test_the_law_errs_over_realizations_by_the_fits_that_leave_one_out():
     same = [d for s in range(4) for d in entry_loss_drops(seeds=(s,), n_speeds=6)]
     assert max(closure(same, FORM["paper_entry"], n_resamples=0).parameters_se().values()) < 1e-6
     assert closure(drops[:12], FORM["paper_entry"], n_resamples=0).parameters_se() == {}   # 2 beds: no error
+
+
+@pytest.mark.parametrize("form", FORMS, ids=lambda f: f.name)
+def test_laws_integrated_together_give_each_law_alone(form):
+    """The closure's fits that leave one bed out share one RK4 loop: each row must follow its own law."""
+    drops = entry_loss_drops(r=0.6, f0=3.0, seeds=(0, 1, 2), n_speeds=5)
+    grid = form.grid(drops)
+    laws = [fit_law([d for d in drops if d.seed != s], form, grid) for s in (0, 1, 2)]
+    laws[1] = replace(laws[1], F_coef=laws[1].F_coef * 1.5, c_coef=laws[1].c_coef * 0.5)  # laws that differ
+    v0s = [np.array([0.0, 0.4, 1.1]), np.array([0.9]), np.array([0.2, 1.3])]
+    t = np.linspace(0.0, 0.05, 11)
+    together = integrate_laws(laws, v0s, t_out=t, s_max=0.2)
+    for law, v0, got in zip(laws, v0s, together):
+        alone = law.integrate(v0, t_out=t, s_max=0.2)
+        for key in ("final_depth", "stop_time", "z"):
+            np.testing.assert_allclose(got[key], alone[key], rtol=1e-12, atol=1e-15)
+    assert together[1]["final_depth"][0] != pytest.approx(laws[0].integrate([0.9])["final_depth"][0], rel=1e-3)
+    with pytest.raises(ValueError, match="one form and one depth grid"):
+        integrate_laws([laws[0], fit_law(drops, FORMS[(FORMS.index(form) + 1) % len(FORMS)])], [[1.0], [1.0]])

@@ -33,7 +33,7 @@ from scipy.optimize import lsq_linear
 
 from .drops import AnalysisError, DropData
 from .resampling import resamples, rows_of
-from .laws import FORMS, FittedLaw, LawForm
+from .laws import FORMS, FittedLaw, LawForm, integrate_laws
 
 PATH_STEP = 0.01
 """Step of the fine depth grid the energy integrals run on, in D_b."""
@@ -179,33 +179,40 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     t_stop = np.array([d.stop_time for d in drops])
     # a law that does not stop the projectile is cut where no drop went: its depth there is the error
     caps = {"t_max": 3 * float(np.nanmax(t_stop)) + 0.05, "s_max": 3 * float(measured.max()) + drops[0].diameter}
-    pred = law.integrate(v0, **caps)
     seeds = np.array([d.seed for d in drops])
     unique = np.unique(seeds)
+    left_out = unique if len(unique) >= 2 else unique[:0]
+    laws_out = [fit_law([d for d, k in zip(drops, seeds != s) if k], form, grid,
+                        [p for p, k in zip(paths, seeds != s) if k], drag) for s in left_out]
+    # in sample (with z(t) every millisecond) and each bed by the fit without it: one integration
+    t_z = _z_times(drops)
+    pred, *preds_out = integrate_laws([law, *laws_out], [v0, *(v0[seeds == s] for s in left_out)], t_out=t_z,
+                                      **caps)
     out = np.full(len(drops), np.nan)
-    laws_out = []
-    if len(unique) >= 2:
-        for s in unique:
-            keep = seeds != s
-            sub = fit_law([d for d, k in zip(drops, keep) if k], form, grid,
-                          [p for p, k in zip(paths, keep) if k], drag)
-            out[~keep] = sub.integrate(v0[~keep], **caps)["final_depth"] / measured[~keep] - 1
-            laws_out.append(sub)
+    for s, p in zip(left_out, preds_out):
+        out[seeds == s] = p["final_depth"] / measured[seeds == s] - 1
     res = Closure(law=law, impact_speed=v0, final_depth=measured,
                   depth_error=pred["final_depth"] / measured - 1, depth_error_out=out,
-                  stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(law, drops, caps),
+                  stop_time_error=pred["stop_time"] / t_stop - 1, z_rms=_z_rms(pred, drops, t_z),
                   diameter=drops[0].diameter, caps=caps, seeds=seeds, laws_out=laws_out)
     if len(unique) >= 3 and n_resamples:
         res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed, drag)
     return res
 
 
-def _z_rms(law: FittedLaw, drops: list[DropData], caps: dict) -> np.ndarray:
-    """rms of the law's z(t) minus the drop's every millisecond, from contact to the drop's rest [m];
-    inf for a drop the law does not stop within ``caps``."""
-    end = np.array([d.stop_time if math.isfinite(d.stop_time) else d.t[-1] for d in drops])
-    t = np.arange(0.0, end.max() + 1e-3, 1e-3)
-    pred = law.integrate([d.impact_speed for d in drops], t_out=t, **caps)
+def _z_times(drops: list[DropData]) -> np.ndarray:
+    """Every millisecond from contact to the last drop's rest [s]: where :func:`_z_rms` compares z(t)."""
+    return np.arange(0.0, max(_rest_times(drops)) + 1e-3, 1e-3)
+
+
+def _rest_times(drops: list[DropData]) -> np.ndarray:
+    return np.array([d.stop_time if math.isfinite(d.stop_time) else d.t[-1] for d in drops])
+
+
+def _z_rms(pred: dict, drops: list[DropData], t: np.ndarray) -> np.ndarray:
+    """rms of the law's z(t) (``pred``, integrated from each drop's impact speed with ``t_out=t``) minus the
+    drop's, from contact to the drop's rest [m]; inf for a drop the law did not stop within its caps."""
+    end = _rest_times(drops)
     out = []
     for i, d in enumerate(drops):
         if not math.isfinite(pred["stop_time"][i]):

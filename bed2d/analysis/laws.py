@@ -63,6 +63,12 @@ class LawForm:
         k, c0 = float(F_coef[-1]), float(c_coef[0])
         return (lambda s: k * s), (lambda s: c0)
 
+    def row_terms(self, grid: np.ndarray, F_rows: np.ndarray, c_rows: np.ndarray):
+        """(F/m, c) as a function of (s, rows), row i with its own coefficients F_rows[i], c_rows[i] (several
+        laws of this form integrated together): the bases times each row's coefficients."""
+        return lambda s, rows: (np.einsum("ij,ij->i", self.F_basis(s, grid), F_rows[rows]),
+                                np.einsum("ij,ij->i", self.c_basis(s, grid), c_rows[rows]))
+
     def parameters(self, F_coef: np.ndarray, c_coef: np.ndarray, r: float, g: float, diameter: float) -> dict:
         """The fitted numbers, dimensionless too."""
         k, c = float(F_coef[-1]), float(c_coef[0])
@@ -133,6 +139,15 @@ class TabulatedLaw(LawForm):
         # the hat coefficients are the table's values, so np.interp is the law itself
         return (lambda s: np.interp(s, grid, F_coef)), (lambda s: np.interp(s, grid, c_coef))
 
+    def row_terms(self, grid, F_rows, c_rows):
+        def terms(s, rows):  # np.interp with a table a row, both tables at the same points
+            s = np.clip(s, grid[0], grid[-1])
+            j = np.clip(np.searchsorted(grid, s, side="right") - 1, 0, len(grid) - 2)
+            w = (s - grid[j]) / (grid[j + 1] - grid[j])
+            return ((1 - w) * F_rows[rows, j] + w * F_rows[rows, j + 1],
+                    (1 - w) * c_rows[rows, j] + w * c_rows[rows, j + 1])
+        return terms
+
     def parameters(self, F_coef, c_coef, r, g, diameter):
         return {}
 
@@ -182,44 +197,10 @@ class FittedLaw:
                   s_max: float = math.inf) -> dict[str, np.ndarray]:
         """From each impact speed v0 [m/s]: final depth [m], stop time [s] and, at times t_out, z [m].
 
-        Vectorized RK4 over the speeds. A projectile the law holds at rest (F/m >= g, v = 0) stops there;
-        one still moving at t_max or below s_max keeps the depth it reached, with a NaN stop time.
+        A projectile the law holds at rest (F/m >= g, v = 0) stops there; one still moving at t_max or
+        below s_max keeps the depth it reached, with a NaN stop time (:func:`integrate_laws`).
         """
-        v0 = np.atleast_1d(np.asarray(v0, dtype=float))
-        F, c = self._evaluators()
-        s, v = np.zeros_like(v0), self.entry_speed_ratio * v0
-        g = self.gravity
-        moving = (v > 0) | (F(s) < g)
-        t_stop = np.where(moving, np.nan, 0.0)
-        t_out = np.asarray([] if t_out is None else t_out, dtype=float)
-        z_out = np.full((len(v0), len(t_out)), np.nan)
-        z_out[:, t_out <= 0] = 0.0
-
-        def acc(s_, v_):
-            return g - F(s_) - c(s_) * v_ * v_
-
-        t = 0.0
-        while moving.any() and t < t_max:
-            i = np.nonzero(moving)[0]
-            si, vi = s[i], v[i]
-            k1v = acc(si, vi)
-            k2v = acc(si + dt / 2 * vi, vi + dt / 2 * k1v)
-            k3v = acc(si + dt / 2 * (vi + dt / 2 * k1v), vi + dt / 2 * k2v)
-            k4v = acc(si + dt * (vi + dt / 2 * k2v), vi + dt * k3v)
-            v_new = vi + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
-            s_new = si + dt / 6 * (vi + 2 * (vi + dt / 2 * k1v) + 2 * (vi + dt / 2 * k2v) + (vi + dt * k3v))
-            stops = v_new <= 0
-            frac = np.where(stops, vi / np.maximum(vi - v_new, 1e-300), 1.0)  # linear in the last step
-            s_new = np.where(stops, si + frac * (s_new - si), s_new)
-            t_stop[i[stops]] = t + frac[stops] * dt
-            for j in np.nonzero((t_out > t) & (t_out <= t + dt))[0]:
-                z_out[i, j] = -(si + (t_out[j] - t) / dt * (s_new - si))
-            s[i], v[i] = s_new, np.where(stops, 0.0, v_new)
-            moving[i[stops | (s_new > s_max)]] = False
-            t += dt
-        after = t_out[None, :] >= np.nan_to_num(t_stop, nan=np.inf)[:, None]
-        z_out = np.where(after, -s[:, None], z_out)
-        return {"final_depth": s, "stop_time": t_stop, "z": z_out}
+        return integrate_laws([self], [v0], t_out, dt, t_max, s_max)[0]
 
     def _evaluators(self):
         return self.form.evaluators(self.grid, self.F_coef, self.c_coef)
@@ -246,3 +227,70 @@ class FittedLaw:
     def parameters(self, diameter: float) -> dict:
         """The fitted numbers of a parametric form, dimensionless too (empty for the tabulated one)."""
         return self.form.parameters(self.F_coef, self.c_coef, self.entry_speed_ratio, self.gravity, diameter)
+
+
+def integrate_laws(laws: list[FittedLaw], v0s: list, t_out=None, dt: float = LAW_DT, t_max: float = 2.0,
+                   s_max: float = math.inf) -> list[dict[str, np.ndarray]]:
+    """:meth:`FittedLaw.integrate` of several laws of one form and grid, each from its own impact speeds
+    ``v0s[i]`` [m/s], in one RK4 loop over every (law, speed): the closure's fits that leave one bed out
+    cost one loop, not one each.
+
+    Each law's v0 -> r v0 at contact, then dv/dt = g - F(s)/m - c(s) v^2 (s the depth, v > 0 down) with
+    dt [s] to v = 0, the stop placed linearly within its last step; stopped, moving at t_max [s] or below
+    s_max [m], a row keeps its depth. Returns per law: final_depth [m], stop_time [s] (NaN if it did not
+    stop), z [m] at t_out [s].
+    """
+    form, grid = laws[0].form, laws[0].grid
+    if any(law.form != form or not np.array_equal(law.grid, grid) for law in laws):
+        raise ValueError("integrate_laws: the laws must share one form and one depth grid")
+    v0 = [np.atleast_1d(np.asarray(v, dtype=float)) for v in v0s]
+    row_law = np.concatenate([np.full(len(v), i) for i, v in enumerate(v0)])
+    terms = _row_terms(laws, row_law)
+    g = np.array([law.gravity for law in laws])[row_law]
+    s = np.zeros(len(row_law))
+    v = np.array([law.entry_speed_ratio for law in laws])[row_law] * np.concatenate(v0)
+    moving = (v > 0) | (terms(s, np.arange(len(s)))[0] < g)
+    t_stop = np.where(moving, np.nan, 0.0)
+    t_out = np.asarray([] if t_out is None else t_out, dtype=float)
+    z_out = np.full((len(s), len(t_out)), np.nan)
+    z_out[:, t_out <= 0] = 0.0
+
+    t = 0.0
+    while moving.any() and t < t_max:
+        i = np.nonzero(moving)[0]
+        si, vi, gi = s[i], v[i], g[i]
+
+        def acc(s_, v_):
+            F, c = terms(s_, i)
+            return gi - F - c * v_ * v_
+
+        k1v = acc(si, vi)
+        k2v = acc(si + dt / 2 * vi, vi + dt / 2 * k1v)
+        k3v = acc(si + dt / 2 * (vi + dt / 2 * k1v), vi + dt / 2 * k2v)
+        k4v = acc(si + dt * (vi + dt / 2 * k2v), vi + dt * k3v)
+        v_new = vi + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        s_new = si + dt / 6 * (vi + 2 * (vi + dt / 2 * k1v) + 2 * (vi + dt / 2 * k2v) + (vi + dt * k3v))
+        stops = v_new <= 0
+        frac = np.where(stops, vi / np.maximum(vi - v_new, 1e-300), 1.0)  # linear in the last step
+        s_new = np.where(stops, si + frac * (s_new - si), s_new)
+        t_stop[i[stops]] = t + frac[stops] * dt
+        for j in np.nonzero((t_out > t) & (t_out <= t + dt))[0]:
+            z_out[i, j] = -(si + (t_out[j] - t) / dt * (s_new - si))
+        s[i], v[i] = s_new, np.where(stops, 0.0, v_new)
+        moving[i[stops | (s_new > s_max)]] = False
+        t += dt
+    after = t_out[None, :] >= np.nan_to_num(t_stop, nan=np.inf)[:, None]
+    z_out = np.where(after, -s[:, None], z_out)
+    return [{"final_depth": s[row_law == k], "stop_time": t_stop[row_law == k], "z": z_out[row_law == k]}
+            for k in range(len(laws))]
+
+
+def _row_terms(laws: list[FittedLaw], row_law: np.ndarray):
+    """(F/m, c) at (s, rows) for rows that each follow law ``row_law[rows]``: one law's own evaluators,
+    else its form's with a row's coefficients a row."""
+    if len(laws) == 1:
+        F1, c1 = laws[0]._evaluators()
+        return lambda s, rows: (F1(s), c1(s))
+    F_rows = np.array([law.F_coef for law in laws])[row_law]
+    c_rows = np.array([law.c_coef for law in laws])[row_law]
+    return laws[0].form.row_terms(laws[0].grid, F_rows, c_rows)
