@@ -26,39 +26,14 @@ from typing import Any
 from .shapes import SHAPES, unread_shape_field
 from .spec_fields import (AUTO, ConfigError, _fraction, _non_negative, _positive, _rule, _Spec, _spec_field,
                           commented_toml, did_you_mean)
+from .solver_rules import (MAX_STEP_TRAVEL, MIN_DROP_ITERATIONS, TOP_SPEED, drop_iterations_rule,  # noqa: F401
+                           grain_layers, rule_dt)
 
 G = 9.81
 """Earth's gravitational acceleration [m/s^2]: the default of bed.gravity."""
 
 # pymunk's collision_bias is exp(-1/tau); below this tau it underflows to 0.
 MIN_OVERLAP_RELAXATION_TIME = 1.0 / 700.0
-
-DROP_ITERATIONS_PER_LAYER = 60 / 36
-"""Solver iterations per grain layer of the pile that the drop needs: 60 converge the default's 36 layers
-(doubling them changes nothing), while a pile of 72 needs more than 60 (docs/validation.md, section 1)."""
-MIN_DROP_ITERATIONS = 60
-"""No bed gets fewer: that shallower piles converge with fewer is not shown."""
-TOP_SPEED = 7.0
-"""The studies' top impact speed [sqrt(g D_b)]: a sweep's max_speed by default."""
-MAX_STEP_TRAVEL = 0.14
-"""Grain diameters that a projectile at TOP_SPEED may move in one pymunk step: the default's 0.139 is
-converged in dt, 0.21 (12 grains across at 1e-4 s) is not, 0.14 there is (docs/resolution.md)."""
-
-
-def grain_layers(bed: "BedSpec") -> float:
-    """The pile's depth in mean grain diameters."""
-    return round(bed.fill_depth / bed.grain_diameter, 6)
-
-
-def drop_iterations_rule(bed: "BedSpec") -> int:
-    """Iterations per step of the drop for a pile ``grain_layers(bed)`` deep, in steps of 10.
-
-    >>> drop_iterations_rule(BedSpec()), drop_iterations_rule(BedSpec(fill_depth=0.144))
-    (60, 120)
-    """
-    tens = math.ceil(round(grain_layers(bed) * DROP_ITERATIONS_PER_LAYER / 10, 9))
-    return max(MIN_DROP_ITERATIONS, 10 * tens)
-
 
 PREPARATIONS = ("pour", "tap")
 TAP_FIELDS = ("taps", "tap_amplitude", "tap_frequency")
@@ -381,7 +356,7 @@ class Config:
         if self.solver.engine == "pymunk" and travel > MAX_STEP_TRAVEL + 1e-9:
             warnings.warn(f"solver.dt = {self.solver.dt:g} s: a projectile at 7 sqrt(g D_b) moves {travel:.2f} grain "
                           f"diameters a step, more than the {MAX_STEP_TRAVEL} converged in dt; solver.dt = "
-                          f"{self.solver.dt * MAX_STEP_TRAVEL / travel:.3g} s keeps to it (docs/resolution.md)")
+                          f"{rule_dt(bed, proj):.3g} s keeps to it (docs/resolution.md)")
 
     @property
     def drop_iterations(self) -> int:

@@ -114,6 +114,7 @@ def test_the_plan_prints_every_setting_and_its_cost_and_bad_input_is_one_line(tm
     assert proc.returncode == 0 and names == ["grains-5", "grains-8", "grains-12", "grains-16", "grains-24",
                                               "size-5", "size-12"]
     assert "solver arms" in proc.stdout.splitlines()[3] and "core-hours" in proc.stdout.splitlines()[-1]
+    assert "dt 0.0001 s" in proc.stdout.splitlines()[1] and "dt 6.73e-05 s" in proc.stdout.splitlines()[2]  # the rule
     assert sum("solver arms" in line for line in proc.stdout.splitlines()) == 1   # the grains family's only
     assert not any(tmp_path.iterdir())   # the plan runs nothing
     arms = [subprocess.run([sys.executable, SCRIPT, "--plan", "--ratios", "12", "--sizes", "12", "--arms-at", "12",

@@ -99,6 +99,36 @@ def test_every_setting_gets_a_box_wide_and_deep_enough():
     assert loose.bed.friction == loose.bed.wall_friction == 0.1 and loose.projectile.friction == 0.5
 
 
+def test_a_setting_gets_the_time_step_rule_where_its_projectile_would_move_too_far_a_step():
+    """The studies apply the drop's dt rule themselves (at most MAX_STEP_TRAVEL grain diameters a step at
+    TOP_SPEED): the default keeps 1e-4 s, a larger projectile or stronger gravity gets the rule's shorter dt."""
+    import warnings
+    from bed2d.solver_rules import MAX_STEP_TRAVEL, TOP_SPEED, rule_dt
+    from scaling.study import relative_cost
+    base = Config()
+
+    def travel(cfg):
+        return TOP_SPEED * math.sqrt(cfg.bed.gravity * cfg.projectile.diameter) * cfg.solver.dt / cfg.bed.grain_diameter
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # the rule's setting warns of nothing
+        big = setting_config(base, CONTROLS["size"], 12.0, 7.0)
+        strong = setting_config(base, CONTROLS["gravity"], 2.0, 7.0)
+        default = setting_config(base, CONTROLS["size"], 8.0, 7.0)
+    assert default.solver.dt == base.solver.dt == 1e-4
+    for cfg in (big, strong):
+        assert cfg.solver.dt == rule_dt(cfg.bed, cfg.projectile) < 1e-4
+        assert MAX_STEP_TRAVEL * 0.99 < travel(cfg) <= MAX_STEP_TRAVEL
+    assert big.solver.dt == pytest.approx(8.24e-5) and strong.solver.dt == pytest.approx(7.13e-5)
+    finer = base.replace(solver={"dt": 5e-5})
+    assert setting_config(finer, CONTROLS["size"], 12.0, 7.0).solver.dt == 5e-5   # a shorter dt is kept
+    box2d = base.replace(solver={"engine": "box2d", "substeps": 8})
+    assert setting_config(box2d, CONTROLS["size"], 12.0, 7.0).solver.dt == 1e-4   # the rule is pymunk's
+    with pytest.warns(UserWarning, match="grain diameters a step"):
+        assert setting_config(base, CONTROLS["size"], 12.0, 7.0, box_rules=False).solver.dt == 1e-4
+    # its cost counts the steps: half the dt, twice the drop
+    assert relative_cost(big.replace(solver={"dt": big.solver.dt / 2}), base) == pytest.approx(2 * relative_cost(big, base))
+
+
 def test_a_setting_whose_drops_come_near_the_floor_is_deepened_past_the_clearance():
     cfg = setting_config(Config(), CONTROLS["density"], 6.0, 7.0)
     d_b = cfg.projectile.diameter

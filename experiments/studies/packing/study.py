@@ -3,7 +3,7 @@
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from scaling.study import Control, relative_cost, run_setting, setting_config, write_csv
+from scaling.study import Control, box_line, relative_cost, run_setting, setting_config, write_csv
 
 from bed2d import Config, get_bed
 from bed2d.analysis import AnalysisError, AnalysisOptions, drop_data, mean_over_realizations
@@ -60,8 +60,7 @@ def study(base: Config, settings, spec: SweepSpec, args, control: Control = PACK
     for value in settings:
         cfg = setting_config(base, control, value, spec.max_speed, box_rules=not args.quick)
         name = f"packing-{value:g}" if control is PACKING else value
-        print(f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {len(spec.configs(cfg))}"
-              f" drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops"
+        print(f"{name}: {box_line(cfg)}, {len(spec.configs(cfg))} drops, about {relative_cost(cfg, base) * len(spec.configs(cfg)):.0f} default drops"
               + (" and the searches" if control is PACKING else ""))
         if args.plan:
             continue

@@ -47,12 +47,12 @@ def markdown(rows: list[dict], fits: list[dict], arms: list[dict], command: str,
     lines = ["# Resolution: the impact against D_b/d", "", f"Made by `{command}`.", "",
              "grains: D_b fixed, finer grains; size: grains fixed, a larger projectile. Errors are standard "
              "errors over bed realizations (the closed law's: jackknife, one bed left out at a time).", "",
-             "| setting | D_b/d | drops | beds | grains | box W x H [D_b] | iterations | d1/D_b | (k/m)/(g/D_b) | "
-             "d/D_b at top speed | t_stop/T_c | law F0/(m g) | law D_b/d1 | cost [core-min] |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| setting | D_b/d | drops | beds | grains | box W x H [D_b] | iterations | dt [s] | d1/D_b | "
+             "(k/m)/(g/D_b) | d/D_b at top speed | t_stop/T_c | law F0/(m g) | law D_b/d1 | cost [core-min] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['family']} | {r['value']:g} | {r['n_drops']} | {r['n_beds']} | {r.get('n_grains')} | "
-                     f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {r['iterations']} | "
+                     f"{r['width/D_b']:.0f} x {r['fill_depth/D_b']:.1f} | {r['iterations']} | {r.get('dt', math.nan):.4g} | "
                      + " | ".join(_pm(r, q) for q in ("d1/D_b", "(k/m)/(g/D_b)", "final_depth/D_b", "stop_time/T_c",
                                                       "law F0/(m g)", "law D_b/d1"))
                      + f" | {r['wall_time'] / 60:.0f} |")

@@ -77,7 +77,7 @@ def main(argv=None) -> int:
     lines, costs = zip(*(plan_line(name, cfg, spec, n_arms[name], stored(name, cfg))
                          for name, (c, v, cfg) in configs.items())) if configs else ((), ())
     print("\n".join(lines) + f"\nin all about {sum(costs):.4g} default drops, "
-          f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.2g} core-hours on pymunk")
+          f"{sum(costs) * DEFAULT_DROP_SECONDS / 3600:.0f} core-hours on pymunk")
     if args.plan:
         return 0
     options = AnalysisOptions(n_bootstrap=50, depths_in_diameters=(0.25, 0.5, 0.75)) if args.quick else None

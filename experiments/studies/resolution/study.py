@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, stats
 
-from scaling.study import CONTROLS, QUANTITIES, Control, fit_power_law, read_rows, relative_cost
+from scaling.study import CONTROLS, QUANTITIES, Control, box_line, fit_power_law, read_rows, relative_cost
 
 from bed2d import Config
 from bed2d.analysis import paired_depth_changes
@@ -146,8 +146,7 @@ def plan_line(name: str, cfg: Config, spec: SweepSpec, arms: int, stored: Path |
     n = len(spec.configs(cfg))
     cost = relative_cost(cfg, Config()) * n
     arm_cost = cost * ARM_COST * arms * len(arm_spec(spec, cfg).configs(cfg)) / n
-    return (f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm of "
-            f"{cfg.bed.grain_diameter * 1e3:.3g} mm grains, {cfg.drop_iterations} iterations, {n} drops, about "
+    return (f"{name}: {cfg.bed.grain_diameter * 1e3:.3g} mm grains, {box_line(cfg)}, {n} drops, about "
             f"{cost:.3g} default drops" + (f", its solver arms {arm_cost:.3g} more" if arms else "")
             + (f" (stored in {stored})" if stored else "")), cost + arm_cost
 

@@ -18,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
 from scaling.report import figures, markdown, write_markdown
-from scaling.study import (CONTROLS, check_controls, exponents, relative_cost, run_setting, setting_config,
+from scaling.study import (CONTROLS, box_line, check_controls, exponents, relative_cost, run_setting, setting_config,
                                 setting_name, write_csv)
 
 from bed2d import Config
@@ -70,8 +70,7 @@ def main(argv=None) -> int:
         planned[cfg] = name
         cost = relative_cost(cfg, base) * len(spec.configs(cfg))
         total += cost
-        print(f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, "
-              f"{cfg.drop_iterations} iterations, {len(spec.configs(cfg))} drops, about {cost:.0f} default drops")
+        print(f"{name}: {box_line(cfg)}, {len(spec.configs(cfg))} drops, about {cost:.0f} default drops")
     print(f"in all about {total:.0f} default drops")
     if args.plan:
         return 0

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -31,7 +32,8 @@ from bed2d.analysis.resampling import standard_error
 from bed2d.execution.sweep import SweepSpec, run_sweep
 from bed2d.output.report import bed_summary
 from bed2d.record import atomic_write
-from bed2d.spec import G, Config, ConfigError, grain_layers
+from bed2d.spec import G, Config, ConfigError
+from bed2d.solver_rules import grain_layers, rule_dt
 
 MIN_WIDTH_IN_DB = 16
 FLOOR_CLEARANCE_IN_DB = 2.0
@@ -120,15 +122,33 @@ def power_law_factor(cfg: Config, base: Config, exponents: dict[str, float]) -> 
 
 
 def setting_config(base: Config, control: Control, value: float, max_speed: float, box_rules: bool = True) -> Config:
-    """The base with the control at ``value``, in a box wide and deep enough for it (with ``box_rules``)."""
-    cfg = control.apply(base, value)
+    """The base with the control at ``value``, in a box wide and deep enough for it, at the drop's time-step
+    rule (with ``box_rules``)."""
     if not box_rules:
-        return cfg
-    d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
-    depth = (expected_depth(cfg, max_speed) + DEEPEST_BELOW_MEAN + FLOOR_CLEARANCE_IN_DB) * d_b
-    width = max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b)
-    fill = max(cfg.bed.fill_depth, math.ceil(depth / d) * d)
-    return cfg.replace(bed={"width": round(width, 9), "fill_depth": round(fill, 9)})
+        return control.apply(base, value)
+    with warnings.catch_warnings():  # the time-step warning of the way there: the rule's dt follows
+        warnings.filterwarnings("ignore", message=r"solver\.dt = .* grain diameters a step")
+        cfg = control.apply(base, value)
+        d_b, d = cfg.projectile.diameter, cfg.bed.grain_diameter
+        depth = (expected_depth(cfg, max_speed) + DEEPEST_BELOW_MEAN + FLOOR_CLEARANCE_IN_DB) * d_b
+        width = max(cfg.bed.width, MIN_WIDTH_IN_DB * d_b)
+        fill = max(cfg.bed.fill_depth, math.ceil(depth / d) * d)
+        cfg = cfg.replace(bed={"width": round(width, 9), "fill_depth": round(fill, 9)})
+    return at_rule_dt(cfg)
+
+
+def at_rule_dt(cfg: Config) -> Config:
+    """``cfg`` with solver.dt shortened to the rule's where a pymunk projectile at TOP_SPEED would move more than
+    MAX_STEP_TRAVEL grain diameters a step (:func:`bed2d.solver_rules.rule_dt`); a shorter dt is kept. The bed
+    settles at it too (dt is in the bed's key)."""
+    dt = rule_dt(cfg.bed, cfg.projectile)
+    return cfg.replace(solver={"dt": dt}) if cfg.solver.engine == "pymunk" and cfg.solver.dt > dt else cfg
+
+
+def box_line(cfg: Config) -> str:
+    """--plan's words for a setting's box and solver."""
+    return (f"box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {cfg.drop_iterations} iterations, "
+            f"dt {cfg.solver.dt:.4g} s")
 
 
 def deepest_reach(cfg: Config, run) -> float:
@@ -155,11 +175,11 @@ def deepened(cfg: Config, runs) -> Config | None:
 
 def relative_cost(cfg: Config, base: Config) -> float:
     """A drop's cost against the base's: grains^1.31 (docs/performance.md) x the iterations' ratio x steps,
-    the steps from the time scale sqrt(D_b/g) and the stop time in it (STOP_TIME_EXPONENTS)."""
+    the steps from the time scale sqrt(D_b/g), the stop time in it (STOP_TIME_EXPONENTS) and the time step."""
     grains = (cfg.bed.width * cfg.bed.fill_depth) / (base.bed.width * base.bed.fill_depth) * \
         (base.bed.grain_diameter / cfg.bed.grain_diameter) ** 2
     steps = power_law_factor(cfg, base, STOP_TIME_EXPONENTS) * math.sqrt(cfg.projectile.diameter / base.projectile.diameter  # times scale with sqrt(D_b/g)
-                             * base.bed.gravity / cfg.bed.gravity)
+                             * base.bed.gravity / cfg.bed.gravity) * base.solver.dt / cfg.solver.dt
     return grains ** 1.31 * cfg.drop_iterations / base.drop_iterations * steps
 
 
@@ -193,7 +213,7 @@ def run_setting(cfg: Config, spec: SweepSpec, out: Path, options: AnalysisOption
     d_b, g = cfg.projectile.diameter, cfg.bed.gravity
     row = {"n_drops": len(runs), "n_beds": len({r.config.bed.seed for r in runs}), "n_grains": None,
            "width/D_b": cfg.bed.width / d_b, "fill_depth/D_b": cfg.bed.fill_depth / d_b,
-           "iterations": cfg.drop_iterations, "layers": grain_layers(cfg.bed),
+           "iterations": cfg.drop_iterations, "dt": cfg.solver.dt, "layers": grain_layers(cfg.bed),
            "wall_time": wall_time, "deepened": deepenings, "deepening_limit": limit_hit,
            "n_failed": len(every) - len(runs) + len(sweep.failed)}
     if runs:

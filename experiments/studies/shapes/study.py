@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scaling.study import Control, read_rows, relative_cost, run_setting, setting_config
+from scaling.study import Control, box_line, read_rows, relative_cost, run_setting, setting_config
 
 from bed2d import Config
 from bed2d.analysis import mean_over_realizations
@@ -48,8 +48,7 @@ def as_deep_as_fixed(cfg: Config, name: str, rows: list[dict]) -> Config:
 def plan_line(name: str, cfg: Config, spec: SweepSpec) -> tuple[str, float]:
     n = len(spec.configs(cfg))
     cost = relative_cost(cfg, Config()) * n
-    return (f"{name}: box {cfg.bed.width * 100:.1f} x {cfg.bed.fill_depth * 100:.1f} cm, {cfg.drop_iterations} "
-            f"iterations, {n} drops, about {cost:.3g} default drops"), cost
+    return f"{name}: {box_line(cfg)}, {n} drops, about {cost:.3g} default drops", cost
 
 
 def run(name: str, cfg: Config, spec: SweepSpec, out: Path, options, box_rules: bool, **sweep) -> tuple[dict, list]:
