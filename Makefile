@@ -22,11 +22,11 @@ demo: venv
 
 test: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -n auto -m "not trends"
+	$(BIN)/python -m pytest -n auto --dist loadgroup -m "not trends"
 
 coverage: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -n auto -m "not trends" --cov=bed2d --cov-report=term:skip-covered
+	$(BIN)/python -m pytest -n auto --dist loadgroup -m "not trends" --cov=bed2d --cov-report=term:skip-covered
 
 test-trends: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -34,7 +34,7 @@ test-trends: $(BIN)/python
 
 test-fast: $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
-	$(BIN)/python -m pytest -n auto -m "not slow"
+	$(BIN)/python -m pytest -n auto --dist loadgroup -m "not slow"
 
 clean:
 	rm -rf $(VENV) out

@@ -18,7 +18,17 @@ def tiny_config(**sections) -> Config:
     return quick_config(**sections)
 
 
+SHARED_FIXTURES = ("tiny_sweep", "tiny_reproduce")
+"""Fixtures that simulate for seconds: the tests that use one run on one xdist worker (make test's
+``--dist loadgroup``), so that each is built once, not once a worker."""
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(items):
+    for item in items:
+        for name in SHARED_FIXTURES:
+            if name in getattr(item, "fixturenames", ()):
+                item.add_marker(pytest.mark.xdist_group(name))
     # the long simulations first: on several workers (make test's -n auto) none is left to run alone at the end
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
@@ -45,6 +55,25 @@ def tiny_bed(tiny, cache_dir):
     from bed2d.sim.cache import get_bed
     bed, _ = get_bed(tiny.bed, tiny.solver, cache_dir=cache_dir)
     return bed
+
+
+TINY_REPRODUCE = ["--seeds", "1", "2", "--heights", "6", "--max-speed", "6", "--bootstrap", "50"]
+"""`bed2d reproduce`'s options for the tiny reproduce: 2 beds x 6 impact speeds, 0-6 sqrt(g D_b)."""
+
+
+@pytest.fixture(scope="session")
+def tiny_reproduce(tmp_path_factory, cache_dir):
+    """The main job on the tiny bed without its GIF, once a session (the Python API of `bed2d reproduce
+    TINY_REPRODUCE --no-gif`): its folder, sweep, result and paths, for the tests that read a real reproduce."""
+    from types import SimpleNamespace
+
+    from bed2d.analysis import AnalysisOptions
+    from bed2d.execution.pipelines import reproduce
+    from bed2d.execution.sweep import SweepSpec
+    out = tmp_path_factory.mktemp("tiny_reproduce")
+    sweep, res, paths = reproduce(tiny_config(), out, SweepSpec(seeds=(1, 2), speeds=6, max_speed=6), workers=2,
+                                  cache_dir=cache_dir, options=AnalysisOptions(n_bootstrap=50), gif=False)
+    return SimpleNamespace(out=out, sweep=sweep, result=res, paths=paths)
 
 
 @pytest.fixture(scope="session")

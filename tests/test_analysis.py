@@ -193,14 +193,10 @@ def test_needs_enough_drops():
 
 
 @pytest.mark.slow
-def test_analysis_of_real_drops(tmp_path, cache_dir):
-    """A small real set of drops on the tiny bed runs through the whole pipeline."""
-    from bed2d.execution.pipelines import reproduce
-    from bed2d.execution.sweep import SweepSpec
-    from conftest import tiny_config
-    spec = SweepSpec(seeds=(1, 2), speeds=6, max_speed=6)
-    sweep, res, paths = reproduce(tiny_config(), tmp_path, spec, workers=2, cache_dir=cache_dir,
-                                  options=AnalysisOptions(n_bootstrap=50), gif=False)
+def test_analysis_of_real_drops(tiny_reproduce):
+    """A small real set of drops on the tiny bed runs through the whole pipeline (its rerun, which reuses
+    every drop and gives the same numbers: tests/test_commands.py)."""
+    sweep, res, paths = tiny_reproduce.sweep, tiny_reproduce.result, tiny_reproduce.paths
     assert not sweep.failed and len(sweep.runs) == 12
     j = json.loads(paths["forcelaw.json"].read_text())
     assert j["drag"]["c"] == res.c and j["friction"]["k_over_m"] == res.k_over_m  # the file is the result
@@ -218,12 +214,7 @@ def test_analysis_of_real_drops(tmp_path, cache_dir):
            f"{out_of_sample['median']:.1%} median" in paths["summary.md"].read_text()
     assert len(j["entry_transient"]["per_speed"]) == 6
     for csv_name in ("figure1.csv", "figure2.csv", "figure3a.csv", "figure3b.csv", "runs.csv"):
-        assert (tmp_path / csv_name).exists()
-    # a second run computes nothing and gives the same numbers
-    again, res2, _ = reproduce(tiny_config(), tmp_path, spec, workers=1, cache_dir=cache_dir,
-                               options=AnalysisOptions(n_bootstrap=50), gif=False)
-    assert again.computed == 0 and again.reused == 12
-    assert res2.joint["c"] == res.joint["c"]
+        assert (tiny_reproduce.out / csv_name).exists()
 
 
 def test_result_does_not_depend_on_drop_order():

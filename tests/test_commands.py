@@ -15,7 +15,7 @@ from PIL import Image
 
 from bed2d.cli import build_parser, main
 from bed2d.record import Run
-from conftest import tiny_config
+from conftest import TINY_REPRODUCE, tiny_config
 
 
 @pytest.fixture(scope="module")
@@ -157,14 +157,17 @@ def test_reproduce_with_no_cache_leaves_the_cache_untouched(tiny_toml, tmp_path,
 
 
 @pytest.mark.slow
-def test_reproduce_without_the_gif_reuses_its_drops(tiny_toml, tmp_path, cache_dir, capsys):
-    args = ["reproduce", "--config", str(tiny_toml), "--out", str(tmp_path), "--seeds", "1", "2", "--heights", "4",
-            "--max-speed", "6", "--bootstrap", "20", "--quiet", "--no-gif", "--cache-dir", str(cache_dir),
-            "--workers", "1"]
+def test_reproduce_without_the_gif_reuses_its_drops_and_gives_the_same_numbers(tiny_reproduce, tiny_toml, cache_dir,
+                                                                                  capsys):
+    out = tiny_reproduce.out
+    law = (out / "forcelaw.json").read_text()
+    assert not (out / "impact.gif").exists()
+    args = ["reproduce", "--config", str(tiny_toml), "--out", str(out), *TINY_REPRODUCE, "--quiet", "--no-gif",
+            "--cache-dir", str(cache_dir), "--workers", "1"]
     assert main(args) == 0
-    assert "impact.gif" not in capsys.readouterr().out and not (tmp_path / "impact.gif").exists()
-    assert main(args) == 0
-    assert "8 drops (0 computed, 8 reused, 0 failed)" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "12 drops (0 computed, 12 reused, 0 failed)" in printed and "impact.gif" not in printed
+    assert (out / "forcelaw.json").read_text() == law and not (out / "impact.gif").exists()
 
 
 def test_drop_with_a_gif_and_its_options(tiny_toml, tmp_path, cache_dir, capsys):

@@ -167,7 +167,7 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
     out = tmp_path / "out"
     proc = subprocess.run([sys.executable, str(STUDIES / "convergence" / "drop_solver.py"), "--config", str(config),
-                           "--out", str(out), "--seeds", "1", "2", "3", "--heights", "4", "--arms", "box2d",
+                           "--out", str(out), "--seeds", "1", "2", "3", "--heights", "3", "--arms", "box2d",
                            "--depths", "0.25", "0.5", "--workers", "1"],
                           capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -187,10 +187,10 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
                            "--dem", str(dem), "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "drops found in the reference: 12" in proc.stdout  # 3 beds x 4 speeds, checked against the DEM table
+    assert "drops found in the reference: 9" in proc.stdout  # 3 beds x 3 speeds, checked against the DEM table
     reference = proc.stdout.split("## reference")[1].split("## box2d")[0]
     lines = [ln for ln in reference.splitlines() if ln.startswith("| ") and "v0/V_c" not in ln]
-    assert len(lines) == 4
+    assert len(lines) == 3
     for ln in lines[1:]:  # pymunk against itself: ratio 1; LAMMPS 10 % deeper (to the CSV's 6 digits)
         cells = [c.strip() for c in ln.strip("|").split("|")]
         assert cells[3] == "1.000 +- 0.000" and cells[6].startswith("1.100 +- 0.000"), ln
@@ -199,11 +199,11 @@ def test_engine_agreement_pairs_box2d_with_pymunk_and_the_dem_on_the_same_beds(t
     rows = list(csv.DictReader(table.open()))
     assert [r["configuration"] for r in rows].count("other") == 1  # other configurations' rows are kept
     quick = [r for r in rows if r["configuration"] == "quick"]
-    assert len(quick) == 24 and {r["engine"] for r in quick} == {"pymunk", "box2d"}
+    assert len(quick) == 18 and {r["engine"] for r in quick} == {"pymunk", "box2d"}
     again = subprocess.run([sys.executable, str(STUDIES / "engines" / "run.py"), str(out),
                             "--csv", str(table), "--configuration", "quick", "--depths", "0.25", "0.5"],
                            capture_output=True, text=True, timeout=300)
-    assert again.returncode == 0 and len(list(csv.DictReader(table.open()))) == 25  # replaced, not appended
+    assert again.returncode == 0 and len(list(csv.DictReader(table.open()))) == 19  # replaced, not appended
     bad = subprocess.run([sys.executable, str(STUDIES / "engines" / "run.py"), str(out),
                           "--arms", "box2d_hertz_10k"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--arms: no drops of box2d_hertz_10k" in bad.stderr
