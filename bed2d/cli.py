@@ -65,6 +65,16 @@ def build_parser() -> argparse.ArgumentParser:
     _gif_options(p)
     p.set_defaults(func=cmd_drop)
 
+    p = sub.add_parser("intrude", help="drive the projectile down at a constant speed to a depth; write the "
+                       "force it feels in trajectory.csv and run.json")
+    _common(p)
+    p.add_argument("--speed", type=float, required=True, help="its speed [m/s] (sets drop.drive_speed)")
+    p.add_argument("--depth", type=float, required=True, help="the depth it stops at [m] (sets drop.drive_depth)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--gif", type=Path, metavar="FILE.gif", help="also write an animated GIF of the intrusion")
+    _gif_options(p)
+    p.set_defaults(func=cmd_drop)
+
     p = sub.add_parser("animate", help="drop once and write an animated GIF with force chains")
     _common(p)
     p.add_argument("--height", type=float, help="free-fall height h [m] (sets drop.height)")
@@ -323,6 +333,9 @@ def config_from_args(args) -> Config:
         overrides.append(f"bed.seed={args.seed}")
     if getattr(args, "height", None) is not None:
         overrides.append(f"drop.height={args.height!r}")
+    if args.command == "intrude":
+        overrides += ["drop.drive='constant_speed'", f"drop.drive_speed={args.speed!r}",
+                      f"drop.drive_depth={args.depth!r}"]
     return load_config(args.config, overrides)
 
 

@@ -194,6 +194,11 @@ class ProjectileSpec(_Spec):
             raise ConfigError(unread)
 
 
+ENGINES = ("pymunk", "box2d")
+DRIVES = ("free", "constant_speed")
+DRIVE_FIELDS = ("drive_speed", "drive_depth")
+"""Drop fields read by a driven intrusion only."""
+
 @dataclass(frozen=True)
 class DropSpec(_Spec):
     """One drop and what is recorded of it.
@@ -214,9 +219,20 @@ class DropSpec(_Spec):
         "D_b", "speed lever, off at 0: grains slower than rest_speed and farther than this many projectile "
         "diameters plus the penetration depth from the projectile are held still (made kinematic); "
         "5 moves the default's final depths by under 2 % (benchmarks/bench.py --levers)"))
+    drive: str = _spec_field("free", _rule(
+        "", "must be 'free' or 'constant_speed'", lambda s: s in DRIVES,
+        "'free': the projectile falls from height; 'constant_speed': it is driven down at drive_speed from "
+        "just above the surface to drive_depth whatever the bed pushes (a kinematic body), and the run "
+        "records the force it feels; drive_speed = sqrt(2 g h) holds a drop's impact speed", kind=str))
+    drive_speed: float = _spec_field(0.1, _positive("m/s", "the driven intruder's constant speed, downward"))
+    drive_depth: float = _spec_field(0.03, _positive(
+        "m", "the depth of the driven intruder's lowest point below the surface at which the run ends"))
+
+    def impact_height(self, gravity: float) -> float:
+        """The free-fall height [m] of the speed at first contact: height, or drive_speed's when driven."""
+        return self.drive_speed ** 2 / (2 * gravity) if self.drive == "constant_speed" else self.height
 
 
-ENGINES = ("pymunk", "box2d")
 BOX2D_MAX_VERTICES = 8
 PYMUNK_FIELDS = ("iterations", "settle_iterations", "collision_slop", "overlap_relaxation_time", "broadphase")
 """Solver fields only pymunk reads: left at their defaults when no phase runs on pymunk."""
@@ -343,6 +359,13 @@ class Config:
             raise ConfigError(
                 "bed.friction = 0.0: with frictionless grains, bed.wall_friction and "
                 "projectile.friction must be 0 too (pymunk multiplies the shapes' values)")
+        drop = self.drop
+        if drop.drive == "free" and any(getattr(drop, f) != getattr(DropSpec, f) for f in DRIVE_FIELDS):
+            name = next(f for f in DRIVE_FIELDS if getattr(drop, f) != getattr(DropSpec, f))
+            raise ConfigError(f"drop.{name} = {getattr(drop, name)!r}: read only with drop.drive = 'constant_speed'")
+        if drop.drive != "free" and self.solver.engine != "pymunk":
+            raise ConfigError(f"drop.drive = {drop.drive!r}: needs solver.engine = 'pymunk' (Box2D's bindings "
+                              "report no contact forces to measure it by)")
         if self.solver.collision_slop * bed.grain_diameter >= bed.min_grain_diameter / 4:
             raise ConfigError(
                 f"solver.collision_slop = {self.solver.collision_slop!r}: must be below a quarter "

@@ -16,7 +16,9 @@ pointed at runs made elsewhere. The recipe (the paper, Fig. 3), one module a ste
 7. :mod:`.result`: :func:`analyze` and the :class:`ForceLawResult`; :mod:`.trends`
    turns a result into the pass/fail checks of ``bed2d check``.
 
-:mod:`.forcelaw` is the law itself: its exact solution and synthetic drops.
+:mod:`.forcelaw` is the law itself: its exact solution and synthetic drops. :mod:`.intrusion` reads the
+law directly from intruders driven at constant speed (``drop.drive = "constant_speed"``): the force map
+F(z, v) over beds, its quasi-static slope and its v^2 coefficient.
 """
 
 from . import forcelaw

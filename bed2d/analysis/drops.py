@@ -118,6 +118,9 @@ def one_experiment(drops: list[DropData]) -> None:
 
 def drop_data(run, acceleration: str = "kinematic") -> DropData:
     """DropData from a :class:`bed2d.record.Run` (its trajectory and summary)."""
+    if run.config.drop.drive != "free":
+        raise AnalysisError(f"drop.drive = {run.config.drop.drive!r}: a driven run has no free fall to fit (seed "
+                            f"{run.config.bed.seed}); its force map is bed2d.analysis.intrusion's")
     traj, s = run.trajectory, run.summary
     if acceleration == "contact":
         if not np.isfinite(traj.f_contact).any():

@@ -148,6 +148,8 @@ class SweepSpec:
                     raise ConfigError(f"sweep.axes.{name} = {value!r}: wrong type") from None
             heights = self.heights or heights_for_speeds(cfg.projectile.diameter, self.max_speed, self.speeds,
                                                               cfg.bed.gravity)
+            if cfg.drop.drive == "constant_speed":  # a driven run falls from no height: drop.drive_speed is its axis
+                heights = [cfg.drop.height]
             out += drop_configs(cfg, heights, self.seeds, self.x_offsets or (None,))
         return out
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..spec import Config
 
 
@@ -64,7 +66,9 @@ def format_bed(stats: dict, source: str, cfg: Config) -> str:
 
 
 def format_run(run) -> str:
-    """One drop's summary with its dimensionless forms."""
+    """One drop's summary with its dimensionless forms (a driven intrusion's: its force)."""
+    if run.config.drop.drive != "free":
+        return format_intrusion(run)
     s = run.summary
     dims = s.dimensionless()
     d = run.config.projectile.diameter
@@ -76,4 +80,22 @@ def format_run(run) -> str:
         f"  accel. jump       {s.accel_jump:.3f} m/s^2  ({dims['accel_jump/g']:.3f} g)",
         f"  peak deceleration {s.peak_decel:.2f} m/s^2  ({dims['peak_decel/g']:.2f} g)",
         f"  D_b = {d:g} m, T_c = {math.sqrt(d / run.config.bed.gravity) * 1e3:.1f} ms; {run.steps} steps in {run.wall_time:.1f} s wall",
+    ])
+
+
+def format_intrusion(run) -> str:
+    """A driven run: its speed, the depth it reached and the force it felt (the mean below half a D_b)."""
+    traj, cfg = run.trajectory, run.config
+    d, g = cfg.projectile.diameter, cfg.bed.gravity
+    depth = -traj.z
+    inside = (traj.t >= 0) & (depth >= d / 2)
+    mean = float(traj.f_contact[inside].mean()) if inside.any() else math.nan
+    weight = traj.mass * g
+    return "\n".join([
+        f"intrusion at {cfg.drop.drive_speed:g} m/s to {cfg.drop.drive_depth:g} m: {run.status}",
+        f"  speed             {cfg.drop.drive_speed:.4f} m/s   (v/sqrt(g D_b) = {cfg.drop.drive_speed / math.sqrt(g * d):.3f})",
+        f"  depth reached     {float(depth[-1]):.5f} m    (z/D_b = {float(depth[-1]) / d:.3f})",
+        f"  mean force        {mean:.4g} N     ({mean / weight:.3f} m g, below 0.5 D_b)",
+        f"  peak force        {float(np.nanmax(traj.f_contact)):.4g} N     ({float(np.nanmax(traj.f_contact)) / weight:.2f} m g)",
+        f"  D_b = {d:g} m; {run.steps} steps in {run.wall_time:.1f} s wall",
     ])

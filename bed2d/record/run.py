@@ -88,6 +88,9 @@ class Run:
             "units": {**SUMMARY_UNITS, "trajectory": UNITS, "peak_overlap": "m"},
             "projectile_mass": self.trajectory.mass,
             "scales": {"D_b": d, "T_c": math.sqrt(d / g), "V_c": math.sqrt(g * d), "g": g},
+            "drive": ({"drive": "constant_speed", "speed": self.config.drop.drive_speed,
+                       "depth": self.config.drop.drive_depth, "units": {"speed": "m/s", "depth": "m"}}
+                      if self.config.drop.drive == "constant_speed" else {"drive": "free"}),
             "seed": self.config.bed.seed,
             "config": self.config.to_dict(),
             "bed": self.bed_stats,
@@ -121,10 +124,11 @@ class Run:
         traj = Trajectory(t=columns["t"], z=columns["z"], v=columns["v"], a=columns["a"],
                           f_contact=columns["f_contact"], x=columns.get("x", np.zeros_like(columns["t"])),
                           a_smooth=columns.get("a_smooth"), mass=meta["projectile_mass"],
-                          diameter=cfg.projectile.diameter, height=cfg.drop.height,
+                          diameter=cfg.projectile.diameter, height=cfg.drop.impact_height(cfg.bed.gravity),
                           rest_speed=cfg.drop.rest_speed, smoothing_time=cfg.drop.smoothing_time,
                           status=meta["status"], gravity=cfg.bed.gravity,
-                          angle=columns.get("angle"), omega=columns.get("omega"))
+                          angle=columns.get("angle"), omega=columns.get("omega"), f_x=columns.get("f_x"),
+                          torque=columns.get("torque"))
         return cls(config=cfg, trajectory=traj, bed_stats=meta.get("bed", {}),
                    wall_time=meta.get("wall_time") or float("nan"), steps=meta.get("steps", 0),
                    iterations=meta.get("iterations", 0), frozen_grains=meta.get("frozen_grains", 0),

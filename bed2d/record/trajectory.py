@@ -17,12 +17,14 @@ from scipy.signal import savgol_filter
 
 from ..spec import G
 
-COLUMNS = ("t", "z", "v", "a", "a_smooth", "f_contact", "x", "angle", "omega")
+COLUMNS = ("t", "z", "v", "a", "a_smooth", "f_contact", "x", "angle", "omega", "f_x", "torque")
 UNITS = {"t": "s", "z": "m", "v": "m/s", "a": "m/s^2", "a_smooth": "m/s^2", "f_contact": "N", "x": "m",
-         "angle": "rad", "omega": "rad/s"}
+         "angle": "rad", "omega": "rad/s", "f_x": "N", "torque": "N m"}
 """Columns of trajectory.csv: f_contact is the net vertical contact force on the projectile
 (upward positive), summed from its contact impulses; x its lateral position from the centre line;
-angle its orientation (counter-clockwise, projectile.angle at release) and omega its angular velocity."""
+angle its orientation (counter-clockwise, projectile.angle at release) and omega its angular velocity;
+f_x the net horizontal contact force (positive to +x) and torque the contacts' torque about its centroid
+(counter-clockwise positive; NaN where the engine cannot say, and in a record written without them)."""
 
 STOP_FIT_WINDOW = 0.004
 """Length [s] of the window before stoppage in which v(t) = accel_jump * (t - t_stop) is fitted."""
@@ -48,6 +50,8 @@ class Trajectory:
     gravity: float = G       # the gravitational acceleration g it fell under [m/s^2]
     angle: np.ndarray = field(default=None, repr=False)   # [rad]; None: zeros (a record without rotation)
     omega: np.ndarray = field(default=None, repr=False)   # [rad/s]
+    f_x: np.ndarray = field(default=None, repr=False)     # [N]; None: NaN (not recorded)
+    torque: np.ndarray = field(default=None, repr=False)  # [N m]
 
     def __post_init__(self):
         if self.a_smooth is None:
@@ -55,6 +59,9 @@ class Trajectory:
         for name in ("angle", "omega"):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, np.zeros_like(np.asarray(self.t, dtype=float)))
+        for name in ("f_x", "torque"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(len(self.t), np.nan))
 
     def __len__(self) -> int:
         return len(self.t)

@@ -5,9 +5,13 @@ Each step of :func:`drop`, in order::
     v_before = projectile velocity
     engine.step(dt)                      # gravity, contacts, positions
     J = the projectile's contact impulse over this step
-    record t, z, v, a = (v - v_before)/dt, f_contact = J_y/dt   (every record_stride steps)
+    record t, z, v, a = (v - v_before)/dt, f_contact = J_y/dt, f_x = J_x/dt, torque   (every record_stride steps)
     writers whose period divides the step see the engine (frames for a GIF, ...)
     stop if at rest for rest_time, past max_time, or a failure check trips
+
+A driven intrusion (drop.drive = "constant_speed") runs the same loop with the projectile moving at
+drop.drive_speed whatever the bed pushes (:meth:`Engine.drive_projectile`) and stops when its lowest point
+is drop.drive_depth below the surface: its record is the force that speed and depth take.
 
 The loop, the record, the stop rule and the failure checks are written once against
 :class:`bed2d.sim.engine.Engine`; the engine is solver.engine. The first-contact and rest rules
@@ -109,11 +113,16 @@ def impact_setup(bed: Bed, cfg: Config) -> tuple[float, float, float, float]:
     """(x0, surface height, start height of the projectile's bottom, start speed) [m, m/s].
 
     The free fall from ``height`` is not simulated: the projectile starts a small
-    gap above the first-contact height, moving down at sqrt(2 g (h - gap)).
+    gap above the first-contact height, moving down at sqrt(2 g (h - gap)); a driven one
+    starts the same gap above it at drive_speed.
     """
     x0 = bed.spec.width / 2 + cfg.projectile.x_offset
     surface = bed.surface_under(x0, cfg.projectile.diameter / 2)
     g = cfg.bed.gravity
+    if cfg.drop.drive == "constant_speed":  # driven at its speed from the same small gap: no fall to mimic
+        v0 = cfg.drop.drive_speed
+        return x0, surface, surface + max(START_GAP_FRACTION * bed.spec.min_grain_diameter,
+                                          START_GAP_STEPS * v0 * cfg.solver.dt), v0
     v0 = math.sqrt(2 * g * cfg.drop.height)
     gap = min(cfg.drop.height, max(START_GAP_FRACTION * bed.spec.min_grain_diameter,
                                    START_GAP_STEPS * v0 * cfg.solver.dt))
@@ -135,15 +144,20 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
     engine = make_engine(solver.engine, spec, solver, bed.radius, bed.position, bed.angle, bed.velocity,
                          bed.angular_velocity)
     x0, surface, bottom0, speed0 = impact_setup(bed, cfg)
+    driven = dspec.drive == "constant_speed"
     # z is the centroid's height less the depth of the lowest point below it at release (a disk's radius)
     lowest = shapes.extent(cfg.projectile, math.radians(cfg.projectile.angle))[0]
     engine.add_projectile(cfg.projectile, (x0, bottom0 + lowest), (0.0, -speed0))
+    if driven:
+        engine.drive_projectile((0.0, -dspec.drive_speed))
     mass = projectile_mass(spec, cfg.projectile)
     checker = FailureCheck(engine, cfg.projectile, bed)
     freezer = FarGrainFreezer(engine, dspec.freeze_beyond * cfg.projectile.diameter,
                               dspec.rest_speed) if dspec.freeze_beyond > 0 else None
 
-    n_max = int(math.ceil(dspec.max_time / dt))
+    # a driven run lasts as long as its travel takes: a slow one may need longer than max_time
+    duration = (bottom0 - surface + dspec.drive_depth) / dspec.drive_speed if driven else dspec.max_time
+    n_max = int(math.ceil(duration / dt)) + (2 if driven else 0)
     stride = dspec.record_stride
     rows = []
 
@@ -154,16 +168,17 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
         if hasattr(writer, "start"):
             writer.start(StepState(engine, 0, 0.0, surface))
     progress = progress or Progress(quiet=True)
-    progress.start(f"drop h={dspec.height:g} m", total=n_max, unit="step")
+    progress.start(f"intrusion v={dspec.drive_speed:g} m/s" if driven else f"drop h={dspec.height:g} m", total=n_max,
+                   unit="step")
     n = 0
     for n in range(1, n_max + 1):
         v_before = engine.projectile_state()[3]
         engine.step(dt)
         x, y, vx, vy = engine.projectile_state()
         if n % stride == 0:
-            jy = engine.projectile_impulse()[1]
+            jx, jy = engine.projectile_impulse()
             rows.append((n * dt, y - lowest - surface, vy, (vy - v_before) / dt, jy / dt, x - spec.width / 2,
-                         *engine.projectile_rotation()))
+                         *engine.projectile_rotation(), jx / dt, engine.projectile_angular_impulse() / dt))
         state = None
         for writer in writers:
             if n % writer.period == 0:
@@ -176,19 +191,21 @@ def drop(bed: Bed, cfg: Config, writers: list[Writer] | tuple = (), progress: Pr
         if reason:
             status = f"failed: {reason}"
             break
-        if rest.update(y - lowest - surface, math.sqrt(vx**2 + vy**2)):
+        at_rest = rest.update(y - lowest - surface, math.sqrt(vx**2 + vy**2))
+        if at_rest if not driven else surface - (y - lowest) >= dspec.drive_depth * (1 - 1e-9):
             status = "ok"
             break
         if n % 100 == 0:
             progress.update(100)
     progress.close()
 
-    data = np.array(rows, dtype=float).reshape(-1, 8)
+    data = np.array(rows, dtype=float).reshape(-1, 10)
     t_contact = rest.contact_time(dt)
     traj = Trajectory(t=data[:, 0] - t_contact, z=data[:, 1], v=data[:, 2], a=data[:, 3],
                       f_contact=data[:, 4], x=data[:, 5], mass=mass, diameter=cfg.projectile.diameter,
-                      height=dspec.height, rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
-                      status=status, gravity=spec.gravity, angle=data[:, 6], omega=data[:, 7])
+                      height=dspec.impact_height(spec.gravity), rest_speed=dspec.rest_speed, smoothing_time=dspec.smoothing_time,
+                      status=status, gravity=spec.gravity, angle=data[:, 6], omega=data[:, 7], f_x=data[:, 8],
+                      torque=data[:, 9])
     wall = time.perf_counter() - wall_start
     packing = packing_under(bed, x0, cfg.projectile.diameter)
     return Run(config=cfg, trajectory=traj, bed_stats={**bed.stats, **packing}, wall_time=wall, steps=n,

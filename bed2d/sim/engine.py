@@ -45,6 +45,13 @@ class Engine(Protocol):
         """Impulse [N s] of the contacts on the projectile over the last step (NaN where the engine cannot
         say); (0, 0) while it touches nothing."""
 
+    def projectile_angular_impulse(self) -> float:
+        """Angular impulse [N m s] of those contacts about the projectile's centroid (counter-clockwise), NaN
+        where the engine cannot say."""
+
+    def drive_projectile(self, velocity: tuple[float, float]) -> None:
+        """Move the projectile at ``velocity`` [m/s] from now on whatever pushes on it, without turning."""
+
     def freeze(self, index: np.ndarray) -> None:
         """Hold these grains still (kinematic, at rest): they push on their neighbours and cost nothing."""
 

@@ -45,9 +45,9 @@ PROJECTILE_COLLISION_TYPE = 1
 
 
 def sum_projectile_impulses(space: pymunk.Space) -> list[float]:
-    """Make ``space`` add the contact impulses on the projectile into the returned [x, y] on every
-    step; the caller zeroes it before a step."""
-    impulse = [0.0, 0.0]
+    """Make ``space`` add the contact impulses on the projectile into the returned [x, y, angular] on every
+    step (the angular one about its centroid, counter-clockwise); the caller zeroes it before a step."""
+    impulse = [0.0, 0.0, 0.0]
 
     def add_impulse(arbiter: pymunk.Arbiter, space, data) -> None:
         # post_solve sees every contact of the step, also one that ends within it (each_arbiter
@@ -55,6 +55,12 @@ def sum_projectile_impulses(space: pymunk.Space) -> list[float]:
         j = arbiter.total_impulse
         impulse[0] += j.x
         impulse[1] += j.y
+        points = arbiter.contact_point_set.points
+        if points:  # at the contacts' mean point: exact for one point (a disk), the mean lever arm for two
+            body = arbiter.shapes[0].body
+            px = sum(p.point_a.x for p in points) / len(points) - body.position.x
+            py = sum(p.point_a.y for p in points) / len(points) - body.position.y
+            impulse[2] += px * j.y - py * j.x
 
     space.on_collision(PROJECTILE_COLLISION_TYPE, None, post_solve=add_impulse)
     return impulse

@@ -123,6 +123,12 @@ class Box2DEngine:
     def projectile_impulse(self) -> tuple[float, float]:
         return math.nan, math.nan
 
+    def projectile_angular_impulse(self) -> float:
+        return math.nan
+
+    def drive_projectile(self, velocity) -> None:
+        raise NotImplementedError("a driven intrusion needs the contact forces, which pyb2d3 does not report")
+
     # --- stepping and reading ---
     def step(self, dt: float) -> None:
         self.world.step(dt, self.solver.substeps)

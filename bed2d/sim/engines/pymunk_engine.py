@@ -29,7 +29,7 @@ class PymunkEngine:
         self.iterations = self.space.iterations
         self.bed = bed
         self.body: pymunk.Body | None = None
-        self._impulse = [0.0, 0.0]
+        self._impulse = [0.0, 0.0, 0.0]
         self._arbiters = batch_buffer()
         self._frame_buffer = None
         self._masses = [(b.mass, b.moment) for b in self.grains]
@@ -49,9 +49,17 @@ class PymunkEngine:
     def projectile_impulse(self) -> tuple[float, float]:
         return self._impulse[0], self._impulse[1]
 
+    def projectile_angular_impulse(self) -> float:
+        return self._impulse[2]
+
+    def drive_projectile(self, velocity) -> None:
+        # a kinematic body keeps its velocity against any contact: infinite mass in the solver
+        self.body.body_type = pymunk.Body.KINEMATIC
+        self.body.velocity, self.body.angular_velocity = velocity, 0.0
+
     # --- stepping and reading ---
     def step(self, dt: float) -> None:
-        self._impulse[0] = self._impulse[1] = 0.0
+        self._impulse[0] = self._impulse[1] = self._impulse[2] = 0.0
         self.space.step(dt)
 
     def set_drag(self, rate: float) -> None:

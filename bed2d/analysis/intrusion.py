@@ -1,0 +1,216 @@
+"""The force law read directly: an intruder driven at constant speed, its force against depth and speed.
+
+At constant speed the contact force on the intruder is the bed's force itself: no m a to subtract, no
+gravity term, no differentiated trajectory. A grid of speeds x depths, each averaged over depth bins and
+over bed realizations, separates the two terms of Katsuragi & Durian's law where they are additive,
+
+    F(z, v) = F_qs(z) + C'(z) v^2,      C' = m / d1 = C rho_A D_b     (2D: rho_A the bed's areal density)
+
+or shows that they are not (an exponent of v other than 2, a C' that changes with depth). Works on
+recorded runs only (numpy, scipy; no pymunk).
+
+>>> import numpy as np
+>>> z = (np.arange(300) + 0.5) * 1e-4          # 3 cm in 0.1 mm steps
+>>> recs = [IntrusionRecord(speed=v, seed=s, depth=z, force=50 * z + 2.0 * v**2, diameter=0.01, mass=0.1)
+...         for v in (0.05, 0.5, 1.0) for s in (1, 2)]
+>>> m = force_map(recs, bin_width=0.005)
+>>> fit = quasi_static_slope(m, surface=0.01)
+>>> round(fit.slope, 6), round(drag_coefficients(m).joint, 4)
+(50.0, 2.0)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from .resampling import standard_error
+
+
+@dataclass(frozen=True)
+class IntrusionRecord:
+    """What the force map reads of one driven run (SI units): the force on the intruder against its depth."""
+
+    speed: float          # the drive's speed [m/s], downward
+    seed: int             # the bed realization
+    depth: np.ndarray     # depth of the intruder's lowest point below the surface [m], from first contact
+    force: np.ndarray     # vertical contact force on it [N], upward (resisting) positive
+    diameter: float       # its width D_b [m]
+    mass: float           # its mass [kg]: C' = m/d1 gives d1
+    areal_density: float = math.nan   # the bed's rho_A = area fraction x grain density x thickness [kg/m^2]
+
+
+def intrusion_records(runs) -> list[IntrusionRecord]:
+    """The driven runs among ``runs`` (:class:`bed2d.record.Run`), from first contact to the drive's depth."""
+    out = []
+    for run in runs:
+        cfg, traj = run.config, run.trajectory
+        if cfg.drop.drive != "constant_speed" or not run.ok:
+            continue
+        after = np.asarray(traj.t) >= 0
+        phi = run.bed_stats.get("area_fraction", math.nan)
+        out.append(IntrusionRecord(speed=cfg.drop.drive_speed, seed=cfg.bed.seed, depth=-np.asarray(traj.z)[after],
+                                   force=np.asarray(traj.f_contact)[after], diameter=cfg.projectile.diameter,
+                                   mass=traj.mass, areal_density=phi * cfg.bed.grain_density * cfg.bed.thickness))
+    return out
+
+
+@dataclass(frozen=True)
+class ForceMap:
+    """F(z, v): the force averaged over each depth bin of each run, then over bed realizations.
+
+    ``force[i, j]`` [N] is speed ``speeds[i]`` at the bin centred on ``depth[j]`` [m]; ``force_se`` its
+    standard error over realizations (NaN below 2), ``n_beds[i, j]`` how many realizations it holds.
+    """
+
+    speeds: np.ndarray
+    depth: np.ndarray
+    force: np.ndarray
+    force_se: np.ndarray
+    n_beds: np.ndarray
+    diameter: float
+    mass: float
+    areal_density: float
+
+    def rows(self) -> list[dict]:
+        """One row a (speed, depth bin): speed [m/s], depth [m], force [N], its standard error, beds."""
+        return [{"speed": float(v), "depth": float(z), "force": float(self.force[i, j]),
+                 "force_se": float(self.force_se[i, j]), "n_beds": int(self.n_beds[i, j])}
+                for i, v in enumerate(self.speeds) for j, z in enumerate(self.depth)]
+
+
+def force_map(records: list[IntrusionRecord], bin_width: float, max_depth: float | None = None) -> ForceMap:
+    """Bin every record's force by depth (bins of ``bin_width`` [m] from the surface; a bin counts for a run
+    only if the run crossed it whole), average over each bin, then over the records of each speed, one
+    bed realization at a time (several runs on one bed count once)."""
+    if not records:
+        raise ValueError("force_map: no driven runs")
+    reach = min(float(np.max(r.depth)) for r in records)
+    top = reach if max_depth is None else min(max_depth, reach)
+    n_bins = int(math.floor(top / bin_width + 1e-9))
+    if n_bins < 1:
+        raise ValueError(f"force_map: the runs reach {reach:.4g} m, less than one bin of {bin_width:g} m")
+    edges = np.arange(n_bins + 1) * bin_width
+    speeds = np.unique([r.speed for r in records])
+    force = np.full((len(speeds), n_bins), np.nan)
+    force_se, n_beds = np.full_like(force, np.nan), np.zeros(force.shape, dtype=int)
+    for i, v in enumerate(speeds):
+        at_speed = [r for r in records if r.speed == v]
+        seeds = np.array([r.seed for r in at_speed])
+        per_run = np.array([binned_mean(r.depth, r.force, edges) for r in at_speed])
+        for j in range(n_bins):
+            per_bed = [np.nanmean(per_run[seeds == s, j]) for s in np.unique(seeds)
+                       if np.isfinite(per_run[seeds == s, j]).any()]
+            if per_bed:
+                force[i, j], force_se[i, j], n_beds[i, j] = np.mean(per_bed), standard_error(per_bed), len(per_bed)
+    first = records[0]
+    return ForceMap(speeds=speeds, depth=(edges[:-1] + edges[1:]) / 2, force=force, force_se=force_se,
+                    n_beds=n_beds, diameter=first.diameter, mass=first.mass, areal_density=first.areal_density)
+
+
+def binned_mean(depth: np.ndarray, value: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """The mean of ``value`` over the samples whose depth falls in each bin [edges[j], edges[j+1]) (NaN where
+    none does): at constant speed, the time average over the bin."""
+    j = np.searchsorted(edges, depth, side="right") - 1
+    inside = (j >= 0) & (j < len(edges) - 1)
+    sums = np.bincount(j[inside], weights=value[inside], minlength=len(edges) - 1)
+    counts = np.bincount(j[inside], minlength=len(edges) - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts > 0, sums / counts, np.nan)
+
+
+@dataclass(frozen=True)
+class SlopeFit:
+    """F = intercept + slope z, fitted to the map's slowest speed below the surface region."""
+
+    speed: float          # [m/s]
+    surface: float        # the depth [m] above which the points are left out
+    slope: float          # k [N/m]
+    slope_se: float
+    intercept: float      # [N]
+    n_points: int
+
+    def k_over_m(self, mass: float) -> tuple[float, float]:
+        """k/m [1/s^2] and its standard error."""
+        return self.slope / mass, self.slope_se / mass
+
+
+def quasi_static_slope(fmap: ForceMap, surface: float, speed_index: int = 0) -> SlopeFit:
+    """The quasi-static branch F_qs(z): the map at its slowest speed (``speed_index``), a line fitted past
+    ``surface`` [m] (linear in depth past a surface region of about one intruder size: Brzinski, Mayor &
+    Durian 2013), weighted by each bin's error over realizations where every bin has one."""
+    z, f, se = fmap.depth, fmap.force[speed_index], fmap.force_se[speed_index]
+    keep = (z >= surface) & np.isfinite(f)
+    if keep.sum() < 3:
+        raise ValueError(f"quasi_static_slope: {int(keep.sum())} depth bins below {surface:g} m; need 3")
+    w = 1 / se[keep] if np.all(np.isfinite(se[keep]) & (se[keep] > 0)) else None
+    (slope, intercept), cov = np.polyfit(z[keep], f[keep], 1, w=w, cov="unscaled" if w is not None else True)
+    return SlopeFit(speed=float(fmap.speeds[speed_index]), surface=surface, slope=float(slope),
+                    slope_se=float(math.sqrt(cov[0, 0])), intercept=float(intercept), n_points=int(keep.sum()))
+
+
+@dataclass(frozen=True)
+class DragFit:
+    """F(z, v) - F_qs(z) = C'(z) v^2 at each depth bin and jointly: C' [N s^2/m^2] = m/d1 = C rho_A D_b."""
+
+    depth: np.ndarray        # [m]
+    coefficient: np.ndarray  # C'(z)
+    coefficient_se: np.ndarray
+    exponent: np.ndarray     # n(z) of F - F_qs ~ v^n, where every speed's excess is positive
+    joint: float             # one C' for every depth
+    joint_se: float
+    mass: float
+    diameter: float
+    areal_density: float
+
+    @property
+    def drag_length(self) -> float:
+        """d1 = m / C' [m] of the joint coefficient."""
+        return self.mass / self.joint if self.joint > 0 else math.inf
+
+    @property
+    def C(self) -> float:
+        """The 2D drag coefficient C = C' / (rho_A D_b) (NaN without the bed's areal density)."""
+        return self.joint / (self.areal_density * self.diameter)
+
+
+def drag_coefficients(fmap: ForceMap, reference: int = 0) -> DragFit:
+    """At each depth, the excess over the ``reference`` (slowest) speed against v^2 - v_ref^2, a line through
+    0 weighted by the errors where there are some; the exponent from log(excess) against log(v) over the
+    faster speeds; the joint C' over every depth and speed."""
+    v = fmap.speeds
+    faster = np.arange(len(v)) != reference
+    if faster.sum() < 1:
+        raise ValueError("drag_coefficients: needs at least two speeds")
+    x = v[faster] ** 2 - v[reference] ** 2
+    excess = fmap.force[faster] - fmap.force[reference]
+    se = np.sqrt(fmap.force_se[faster] ** 2 + fmap.force_se[reference] ** 2)
+    coef, coef_se, expo = (np.full(len(fmap.depth), np.nan) for _ in range(3))
+    for j in range(len(fmap.depth)):
+        c, s = _through_origin(x, excess[:, j], se[:, j])
+        coef[j], coef_se[j] = c, s
+        y = excess[:, j]
+        if faster.sum() >= 2 and np.all(y > 0):
+            expo[j] = stats.linregress(np.log(v[faster]), np.log(y)).slope
+    ok = np.isfinite(excess)
+    joint, joint_se = _through_origin(np.broadcast_to(x[:, None], excess.shape)[ok], excess[ok], se[ok])
+    return DragFit(depth=fmap.depth, coefficient=coef, coefficient_se=coef_se, exponent=expo, joint=joint,
+                   joint_se=joint_se, mass=fmap.mass, diameter=fmap.diameter, areal_density=fmap.areal_density)
+
+
+def _through_origin(x: np.ndarray, y: np.ndarray, se: np.ndarray) -> tuple[float, float]:
+    """y = c x by least squares (weighted by 1/se^2 where every se is finite and positive), c and its error."""
+    ok = np.isfinite(y)
+    x, y, se = x[ok], y[ok], se[ok]
+    if len(x) == 0 or not np.any(x):
+        return math.nan, math.nan
+    w = 1 / se**2 if np.all(np.isfinite(se) & (se > 0)) else np.ones_like(x)
+    c = float(np.sum(w * x * y) / np.sum(w * x * x))
+    if np.all(np.isfinite(se) & (se > 0)):
+        return c, float(1 / math.sqrt(np.sum(w * x * x)))
+    resid = y - c * x
+    dof = len(x) - 1
+    return c, float(math.sqrt(np.sum(resid**2) / dof / np.sum(x * x))) if dof > 0 else math.nan
