@@ -158,3 +158,31 @@ def test_the_map_refuses_what_it_cannot_bin():
     with pytest.raises(ValueError, match="need 3"):
         quasi_static_slope(fmap, surface=0.02)
     assert math.isnan(fmap.force_se[0, 0]) is False
+
+
+@pytest.mark.slow
+def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one_line(tmp_path, cache_dir):
+    import os
+    import subprocess
+    import sys
+    from conftest import STUDIES
+    script = str(STUDIES / "intrusion" / "run.py")
+    env = {**os.environ, "BED2D_CACHE_DIR": str(cache_dir)}
+    proc = subprocess.run([sys.executable, script, "--quick", "--out", str(tmp_path)], capture_output=True,
+                          text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = list(csv.DictReader((tmp_path / "intrusion.csv").open()))
+    assert sorted({float(r["speed/V_c"]) for r in rows}) == pytest.approx([0.2, 1.0, 3.0])
+    assert {r["n_beds"] for r in rows} == {"2"} and all(float(r["force [N]"]) > 0 for r in rows)
+    fits = next(csv.DictReader((tmp_path / "intrusion_fits.csv").open()))
+    assert float(fits["k/m [1/s^2]"]) > 0 and math.isfinite(float(fits["d1/D_b"]))
+    assert (tmp_path / "intrusion.png").stat().st_size > 10_000 and "| z/D_b |" in proc.stdout
+    table = (tmp_path / "intrusion.csv").read_text()
+    again = subprocess.run([sys.executable, script, "--quick", "--out", str(tmp_path)], capture_output=True,
+                           text=True, env=env, timeout=300)
+    assert again.returncode == 0 and (tmp_path / "intrusion.csv").read_text() == table   # resumed: the same map
+    plan = subprocess.run([sys.executable, script, "--plan"], capture_output=True, text=True, timeout=60)
+    assert plan.returncode == 0 and "core-minutes" in plan.stdout and plan.stdout.count("V_c:") == 8
+    for args, message in ((["--speeds", "0.5"], "--speeds 0.5: at least two"), (["--depth", "-1"], "--depth")):
+        bad = subprocess.run([sys.executable, script, "--plan", *args], capture_output=True, text=True, timeout=60)
+        assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and message in bad.stderr

@@ -1,0 +1,85 @@
+"""Driven intrusion: the force law read directly, F(z, v) on a grid of beds x constant speeds x depths.
+
+    python experiments/studies/intrusion/run.py [--seeds 1 2 3 4] [--speeds 0.05 0.1 ... 7] [--depth 2.5]
+        [--bin 0.25] [--surface 1] [--set section.field=value ...] [--workers N] [--out DIR] [--plan] [--quick]
+
+The default's disk is driven down (drop.drive = "constant_speed") at each --speeds [sqrt(g D_b)] to --depth
+D_b on each seed's bed: a resumable sweep (the same command computes only what is missing). The force on
+it is averaged over depth bins of --bin D_b, then over bed realizations (bed2d.analysis.intrusion): the
+map F(z, v), the slowest speed's slope k past --surface D_b, and F - F_slowest against v^2 at each depth:
+C'(z) = m/d1 and the speed's exponent. Writes in --out: intrusion.csv (the map, SI and in V_c, D_b, m g),
+intrusion_drag.csv (C'(z), the exponent), intrusion_fits.csv, intrusion.md and intrusion.png.
+--plan prints each speed's steps and the cost, runs nothing.
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
+
+from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
+from intrusion.study import QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, plan, run  # noqa: E402
+
+from bed2d import Config  # noqa: E402
+from bed2d.progress import Progress  # noqa: E402
+from bed2d.spec import ConfigError, quick_config  # noqa: E402
+from bed2d.spec_toml import with_overrides  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="bed realizations")
+    ap.add_argument("--speeds", type=float, nargs="+", help=f"drive speeds [sqrt(g D_b)] (default {SPEEDS})")
+    ap.add_argument("--depth", type=float, default=2.5, help="depth to drive to [D_b]")
+    ap.add_argument("--bin", type=float, default=0.25, help="depth bins [D_b]")
+    ap.add_argument("--surface", type=float, default=1.0, help="the slow branch's slope is fitted below this [D_b]")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
+    ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
+    ap.add_argument("--out", type=Path, default=Path("experiments/output/intrusion"))
+    ap.add_argument("--plan", action="store_true", help="print each speed's steps and the cost only")
+    ap.add_argument("--quick", action="store_true", help="the small bed, 2 seeds, 3 speeds (seconds; not results)")
+    args = ap.parse_args(argv)
+    args.workers = args.workers or (1 if args.quick else None)  # quick runs cost less than a pool's start
+    speeds = args.speeds or (QUICK_SPEEDS if args.quick else SPEEDS)
+    try:
+        if min(speeds) <= 0 or len(set(speeds)) < 2:
+            raise ConfigError(f"--speeds {' '.join(f'{v:g}' for v in speeds)}: at least two, each > 0")
+        if not (args.depth > 0 and 0 < args.bin <= args.depth and 0 <= args.surface < args.depth):
+            raise ConfigError("--depth must be > 0, --bin in (0, --depth], --surface in [0, --depth)")
+        base = with_overrides(quick_config() if args.quick else Config(), args.set)
+        p = plan(base, [1, 2] if args.quick else args.seeds, tuple(sorted(speeds)), 1.5 if args.quick else args.depth)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    steps = p.steps()
+    for v, n in zip(p.speeds_vc, steps):
+        print(f"{v:g} V_c: {n} steps a run, {len(p.spec.seeds)} beds")
+    core_min = sum(steps) * len(p.spec.seeds) * STEP_SECONDS / 60
+    print(f"in all {sum(steps) * len(p.spec.seeds)} steps, about {core_min:.0f} core-minutes on the default bed "
+          "(and a settle a bed)")
+    if args.plan:
+        return 0
+    runs = run(p, args.out, workers=args.workers, progress=Progress(quiet=args.quick))
+    failed = [r for r in runs if not r.ok]
+    if failed:
+        print(f"{len(failed)} runs did not reach their depth: {sorted({r.status for r in failed})}")
+    try:
+        fmap, numbers, drag = fits([r for r in runs if r.ok], args.bin, 0.5 if args.quick else args.surface)
+    except ValueError as exc:  # too few bins for the fits: say which, in one line
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    g = p.base.bed.gravity
+    write_csv(args.out / "intrusion.csv", map_rows(fmap, g))
+    write_csv(args.out / "intrusion_drag.csv", drag_rows(drag))
+    write_csv(args.out / "intrusion_fits.csv", [numbers])
+    command = "python experiments/studies/intrusion/run.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    (args.out / "intrusion.md").write_text(markdown(fmap, numbers, drag, g, command.strip()))
+    figure(fmap, drag, g, args.out / "intrusion.png")
+    print(markdown(fmap, numbers, drag, g, command.strip()))
+    print(f"wrote {args.out / 'intrusion.csv'}, intrusion_drag.csv, intrusion_fits.csv, intrusion.md and intrusion.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

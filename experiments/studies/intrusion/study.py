@@ -1,0 +1,65 @@
+"""The driven-intrusion study's settings, sweep and fits: F(z, v) on a grid of beds x speeds x depth bins."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from bed2d import Config
+from bed2d.analysis.intrusion import ForceMap, drag_coefficients, force_map, intrusion_records, quasi_static_slope
+from bed2d.execution.sweep import SweepSpec, run_sweep
+
+SPEEDS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 7.0)
+"""Drive speeds [sqrt(g D_b)]: two decades, log-spaced, to the drops' top impact speed."""
+QUICK_SPEEDS = (0.2, 1.0, 3.0)
+STEP_SECONDS = 0.025
+"""One core's wall time [s] of a step of the default bed (4,804 grains): docs/performance.md's 20 ms at
+4,051 grains, scaled by N^1.31."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    base: Config            # driven, at the study's depth
+    spec: SweepSpec         # seeds x drive speeds
+    speeds_vc: tuple[float, ...]
+
+    def steps(self) -> list[int]:
+        """Steps of one run at each speed: the gap and the depth at its speed."""
+        cfg, d = self.base, self.base.bed.min_grain_diameter
+        return [math.ceil((cfg.drop.drive_depth + 0.05 * d) / (v * vc(cfg)) / cfg.solver.dt) for v in self.speeds_vc]
+
+
+def vc(cfg: Config) -> float:
+    """sqrt(g D_b) [m/s]."""
+    return math.sqrt(cfg.bed.gravity * cfg.projectile.diameter)
+
+
+def plan(base: Config, seeds, speeds_vc, depth_db: float) -> Plan:
+    """``base`` driven to ``depth_db`` D_b at each of ``speeds_vc`` sqrt(g D_b), on ``seeds``."""
+    cfg = base.replace(drop={"drive": "constant_speed", "drive_speed": speeds_vc[0] * vc(base),
+                             "drive_depth": round(depth_db * base.projectile.diameter, 9)})
+    speeds = tuple(round(v * vc(cfg), 9) for v in speeds_vc)
+    return Plan(cfg, SweepSpec(seeds=tuple(seeds), axes={"drop.drive_speed": speeds}), tuple(speeds_vc))
+
+
+def run(p: Plan, out: Path, **sweep) -> list:
+    """The sweep (resumable: the same call computes only the runs that are missing); its runs."""
+    return run_sweep(p.base, p.spec, out, **sweep).runs
+
+
+def fits(runs, bin_db: float, surface_db: float) -> tuple[ForceMap, dict, object]:
+    """The force map in bins of ``bin_db`` D_b, the slow branch's slope past ``surface_db`` D_b, C'(z)."""
+    d_b = runs[0].config.projectile.diameter
+    fmap = force_map(intrusion_records(runs), bin_width=bin_db * d_b)
+    slope = quasi_static_slope(fmap, surface=surface_db * d_b)
+    drag = drag_coefficients(fmap)
+    g = runs[0].config.bed.gravity
+    k, k_se = slope.k_over_m(fmap.mass)
+    numbers = {"k [N/m]": slope.slope, "k_se": slope.slope_se, "k/m [1/s^2]": k, "k/m_se": k_se,
+               "(k/m)/(g/D_b)": k * d_b / g, "(k/m)/(g/D_b)_se": k_se * d_b / g,
+               "F_qs intercept [N]": slope.intercept, "C' [N s^2/m^2]": drag.joint, "C'_se": drag.joint_se,
+               "d1 [m]": drag.drag_length, "d1/D_b": drag.drag_length / d_b,
+               "d1/D_b_se": drag.mass / drag.joint**2 * drag.joint_se / d_b if drag.joint > 0 else math.nan,
+               "C": drag.C, "slope speed [m/s]": slope.speed, "surface [D_b]": surface_db, "bin [D_b]": bin_db}
+    return fmap, numbers, drag
