@@ -186,3 +186,21 @@ def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one
     for args, message in ((["--speeds", "0.5"], "--speeds 0.5: at least two"), (["--depth", "-1"], "--depth")):
         bad = subprocess.run([sys.executable, script, "--plan", *args], capture_output=True, text=True, timeout=60)
         assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and message in bad.stderr
+
+
+def test_the_map_predicts_the_free_fall_of_the_law_it_holds():
+    """A map of F = k s + C' v^2 integrated from v0 gives the paper law's exact final depth (bed2d.analysis.forcelaw)."""
+    from bed2d.analysis import forcelaw
+    k, c2, m, g = 40.0, 1.5, 0.05, 9.81
+    recs = synthetic(lambda z, v: k * z + c2 * v**2, speeds=(0.02, 0.5, 1.0, 2.0, 3.0))
+    fmap = force_map(recs, bin_width=0.001)
+    from bed2d.analysis.intrusion import predict_free_fall
+    v0 = np.array([0.5, 1.0, 2.0])
+    pred = predict_free_fall(fmap, v0, g, n_draws=0)
+    exact = [forcelaw.final_depth(u, k / m, m / c2, g=g) for u in v0]
+    np.testing.assert_allclose(pred.final_depth, exact, rtol=0.01)
+    assert np.all(pred.stop_time > 0)
+    noisy = force_map(synthetic(lambda z, v: k * z + c2 * v**2, speeds=(0.02, 0.5, 1.0, 2.0, 3.0), noise=0.05),
+                      bin_width=0.002)
+    lo, hi = predict_free_fall(noisy, v0, g, n_draws=30).final_depth_ci68.T
+    assert np.all(lo < hi) and np.all(lo > 0)

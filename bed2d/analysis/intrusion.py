@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
+from scipy.integrate import solve_ivp
+from scipy.interpolate import RegularGridInterpolator
 
 from .resampling import standard_error
 
@@ -214,3 +216,59 @@ def _through_origin(x: np.ndarray, y: np.ndarray, se: np.ndarray) -> tuple[float
     resid = y - c * x
     dof = len(x) - 1
     return c, float(math.sqrt(np.sum(resid**2) / dof / np.sum(x * x))) if dof > 0 else math.nan
+
+
+@dataclass(frozen=True)
+class FreeFallPrediction:
+    """The driven map's law integrated from impact speeds: m dv/dt = m g - F(s, v) (s the depth, v > 0 down)."""
+
+    impact_speed: np.ndarray     # [m/s]
+    final_depth: np.ndarray      # [m]; NaN where the law does not stop it within the map's reach x 3
+    stop_time: np.ndarray        # [s]
+    final_depth_ci68: np.ndarray  # (n, 2) [m]: the map redrawn within its errors over realizations
+
+
+def map_law(fmap: ForceMap, force: np.ndarray | None = None):
+    """F(s, v) [N] from the map: linear in depth and in v^2 between its points, linear beyond them (the
+    slowest speed's force below it: the quasi-static branch)."""
+    table = fmap.force if force is None else force
+    interp = RegularGridInterpolator((fmap.speeds ** 2, fmap.depth), table, bounds_error=False, fill_value=None)
+    v2_min = float(fmap.speeds[0] ** 2)
+
+    def F(s: float, v: float) -> float:
+        return float(interp([[max(v * v, v2_min), s]])[0])
+    return F
+
+
+def predict_free_fall(fmap: ForceMap, impact_speeds, gravity: float, n_draws: int = 100,
+                      seed: int = 0) -> FreeFallPrediction:
+    """Integrate the map's law from each impact speed [m/s] to rest (solve_ivp, a stop event at v = 0); the
+    68 % interval from ``n_draws`` maps drawn within each point's standard error over realizations."""
+    v0 = np.asarray(impact_speeds, dtype=float)
+    reach = 3 * float(fmap.depth[-1])
+
+    def integrate(F) -> tuple[np.ndarray, np.ndarray]:
+        depth, t_stop = np.full(len(v0), np.nan), np.full(len(v0), np.nan)
+        for i, u in enumerate(v0):
+            if u <= 0 and F(0.0, 0.0) >= fmap.mass * gravity:
+                depth[i], t_stop[i] = 0.0, 0.0
+                continue
+            rhs = lambda t, y: [y[1], gravity - F(y[0], y[1]) / fmap.mass]  # noqa: E731
+            stop = lambda t, y: y[1]  # noqa: E731
+            stop.terminal, stop.direction = True, -1
+            deep = lambda t, y: y[0] - reach  # noqa: E731
+            deep.terminal = True
+            sol = solve_ivp(rhs, (0.0, 10.0), [0.0, max(u, 1e-9)], events=(stop, deep), rtol=1e-7, atol=1e-10,
+                            max_step=1e-3)
+            if sol.t_events[0].size:
+                depth[i], t_stop[i] = sol.y_events[0][0][0], sol.t_events[0][0]
+        return depth, t_stop
+
+    depth, t_stop = integrate(map_law(fmap))
+    rng = np.random.default_rng(seed)
+    se = np.nan_to_num(fmap.force_se)
+    draws = np.array([integrate(map_law(fmap, fmap.force + se * rng.standard_normal(se.shape)))[0]
+                      for _ in range(n_draws)]) if n_draws else np.full((1, len(v0)), np.nan)
+    with np.errstate(all="ignore"):
+        ci = np.nanpercentile(draws, [16, 84], axis=0).T if np.isfinite(draws).any() else np.full((len(v0), 2), np.nan)
+    return FreeFallPrediction(impact_speed=v0, final_depth=depth, stop_time=t_stop, final_depth_ci68=ci)
