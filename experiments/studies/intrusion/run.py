@@ -2,6 +2,7 @@
 
     python experiments/studies/intrusion/run.py [--seeds 1 2 3 4] [--speeds 0.05 0.1 ... 7] [--depth 2.5]
         [--bin 0.25] [--surface 1] [--set section.field=value ...] [--workers N] [--out DIR] [--plan] [--quick]
+        [--drop-set solver.FIELD=VALUE ... --compare REFERENCE_DIR]
 
 The default's disk is driven down (drop.drive = "constant_speed") at each --speeds [sqrt(g D_b)] to --depth
 D_b on each seed's bed: a resumable sweep (the same command computes only what is missing). The force on
@@ -9,7 +10,10 @@ it is averaged over depth bins of --bin D_b, then over bed realizations (bed2d.a
 map F(z, v), the slowest speed's slope k past --surface D_b, and F - F_slowest against v^2 at each depth:
 C'(z) = m/d1 and the speed's exponent. Writes in --out: intrusion.csv (the map, SI and in V_c, D_b, m g),
 intrusion_drag.csv (C'(z), the exponent), intrusion_fits.csv, intrusion.md and intrusion.png.
---plan prints each speed's steps and the cost, runs nothing.
+--plan prints each speed's steps and the cost, runs nothing. --drop-set changes a solver field of the drive
+but not of the settling (its runs start from the very beds of the reference), and --compare REFERENCE_DIR
+(the same study without it) writes intrusion_solver.csv: each speed's paired change of the mean force below
+--surface and of the entry peak (the largest force within 0.5 D_b), mean over beds with its error.
 """
 
 import argparse
@@ -19,7 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
 from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
-from intrusion.study import QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, plan, run  # noqa: E402
+from intrusion.study import QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, paired_force_changes, plan, run  # noqa: E402
 
 from bed2d import Config  # noqa: E402
 from bed2d.progress import Progress  # noqa: E402
@@ -35,6 +39,9 @@ def main(argv=None) -> int:
     ap.add_argument("--bin", type=float, default=0.25, help="depth bins [D_b]")
     ap.add_argument("--surface", type=float, default=1.0, help="the slow branch's slope is fitted below this [D_b]")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.FIELD=VALUE", help="override a field")
+    ap.add_argument("--drop-set", action="append", default=[], metavar="solver.FIELD=VALUE",
+                    help="a solver field of the drive, not of the settling")
+    ap.add_argument("--compare", type=Path, metavar="DIR", help="the reference study's --out (with --drop-set)")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/intrusion"))
     ap.add_argument("--plan", action="store_true", help="print each speed's steps and the cost only")
@@ -49,6 +56,11 @@ def main(argv=None) -> int:
             raise ConfigError("--depth must be > 0, --bin in (0, --depth], --surface in [0, --depth)")
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
         p = plan(base, [1, 2] if args.quick else args.seeds, tuple(sorted(speeds)), 1.5 if args.quick else args.depth)
+        if not_solver := [s for s in args.drop_set if not s.startswith("solver.")]:
+            raise ConfigError(f"--drop-set {not_solver[0]}: only solver fields (solver.FIELD=VALUE)")
+        drop_set = with_overrides(p.base, args.drop_set, option="--drop-set") if args.drop_set else None
+        if args.compare and not (drop_set and (args.compare / "runs.csv").is_file()):
+            raise ConfigError(f"--compare {args.compare}: needs --drop-set and a study's --out (its runs.csv)")
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -60,7 +72,15 @@ def main(argv=None) -> int:
           "(and a settle a bed)")
     if args.plan:
         return 0
-    runs = run(p, args.out, workers=args.workers, progress=Progress(quiet=args.quick))
+    runs = run(p, args.out, drop_set, workers=args.workers, progress=Progress(quiet=args.quick))
+    if args.compare:
+        reference = run(p, args.compare, workers=args.workers, progress=Progress(quiet=True))  # stored: reused
+        rows = paired_force_changes(runs, reference, 0.5 if args.quick else args.surface)
+        write_csv(args.out / "intrusion_solver.csv", [{"change": " ".join(args.drop_set), **r} for r in rows])
+        for r in rows:
+            print(f"{' '.join(args.drop_set)} at {r['speed/V_c']:.3g} V_c: mean force {r['mean force change']:+.1%} "
+                  f"+- {r['mean force change_se']:.1%}, entry peak {r['entry peak change']:+.1%} "
+                  f"+- {r['entry peak change_se']:.1%} ({r['n_beds']} beds)")
     failed = [r for r in runs if not r.ok]
     if failed:
         print(f"{len(failed)} runs did not reach their depth: {sorted({r.status for r in failed})}")

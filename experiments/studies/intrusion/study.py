@@ -6,9 +6,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from bed2d import Config
 from bed2d.analysis.intrusion import ForceMap, drag_coefficients, force_map, intrusion_records, quasi_static_slope
 from bed2d.execution.sweep import SweepSpec, run_sweep
+from bed2d.sim.cache import share_beds
 
 SPEEDS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 7.0)
 """Drive speeds [sqrt(g D_b)]: two decades, log-spaced, to the drops' top impact speed."""
@@ -43,9 +46,14 @@ def plan(base: Config, seeds, speeds_vc, depth_db: float) -> Plan:
     return Plan(cfg, SweepSpec(seeds=tuple(seeds), axes={"drop.drive_speed": speeds}), tuple(speeds_vc))
 
 
-def run(p: Plan, out: Path, **sweep) -> list:
-    """The sweep (resumable: the same call computes only the runs that are missing); its runs."""
-    return run_sweep(p.base, p.spec, out, **sweep).runs
+def run(p: Plan, out: Path, drop_set: Config | None = None, **sweep) -> list:
+    """The sweep (resumable: the same call computes only the runs that are missing); its runs. With
+    ``drop_set`` (the plan's configuration with solver fields of the drive changed), the runs start from the
+    very beds the plan's own solver settles (bed2d.sim.cache.share_beds), kept in ``out``/beds."""
+    if drop_set is None:
+        return run_sweep(p.base, p.spec, out, **sweep).runs
+    share_beds(p.spec.configs(drop_set), p.base.solver, out / "beds")
+    return run_sweep(drop_set, p.spec, out, cache_dir=out / "beds", **sweep).runs
 
 
 def fits(runs, bin_db: float, surface_db: float) -> tuple[ForceMap, dict, object]:
@@ -63,3 +71,31 @@ def fits(runs, bin_db: float, surface_db: float) -> tuple[ForceMap, dict, object
                "d1/D_b_se": drag.mass / drag.joint**2 * drag.joint_se / d_b if drag.joint > 0 else math.nan,
                "C": drag.C, "slope speed [m/s]": slope.speed, "surface [D_b]": surface_db, "bin [D_b]": bin_db}
     return fmap, numbers, drag
+
+
+def force_measures(run, surface_db: float, entry_db: float = 0.5) -> tuple[float, float]:
+    """A driven run's mean force [N] from ``surface_db`` D_b to its depth, and its peak force [N] within the
+    first ``entry_db`` D_b (the entry transient, set by the solver in a rigid model)."""
+    traj, d_b = run.trajectory, run.config.projectile.diameter
+    depth, force = -traj.z[traj.t >= 0], traj.f_contact[traj.t >= 0]
+    return float(force[depth >= surface_db * d_b].mean()), float(force[depth <= entry_db * d_b].max())
+
+
+def paired_force_changes(arm_runs, ref_runs, surface_db: float) -> list[dict]:
+    """Each speed's relative change of the mean force and of the entry peak, arm against reference on the
+    same (bed, speed), mean over beds with its standard error."""
+    from bed2d.analysis import standard_error
+    ref = {(r.config.bed.seed, r.config.drop.drive_speed): force_measures(r, surface_db) for r in ref_runs if r.ok}
+    by_speed: dict[float, list] = {}
+    for r in arm_runs:
+        old = ref.get((r.config.bed.seed, r.config.drop.drive_speed))
+        if r.ok and old is not None:
+            new = force_measures(r, surface_db)
+            by_speed.setdefault(r.config.drop.drive_speed, []).append([n / o - 1 for n, o in zip(new, old)])
+    rows = []
+    for v, x in sorted(by_speed.items()):
+        x = np.array(x)
+        rows.append({"speed/V_c": v / vc(arm_runs[0].config), "mean force change": float(x[:, 0].mean()),
+                     "mean force change_se": standard_error(x[:, 0]), "entry peak change": float(x[:, 1].mean()),
+                     "entry peak change_se": standard_error(x[:, 1]), "n_beds": len(x)})
+    return rows
