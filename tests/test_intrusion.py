@@ -2,6 +2,7 @@
 and the force map that reads F(z, v) over beds (bed2d.analysis.intrusion)."""
 
 import csv
+import importlib
 import json
 import math
 
@@ -161,7 +162,8 @@ def test_the_map_refuses_what_it_cannot_bin():
 
 
 @pytest.mark.slow
-def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one_line(tmp_path, cache_dir):
+def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one_line(tmp_path, cache_dir,
+                                                                                       monkeypatch, capsys):
     import os
     import subprocess
     import sys
@@ -181,24 +183,27 @@ def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one
     again = subprocess.run([sys.executable, script, "--quick", "--out", str(tmp_path)], capture_output=True,
                            text=True, env=env, timeout=300)
     assert again.returncode == 0 and (tmp_path / "intrusion.csv").read_text() == table   # resumed: the same map
-    # a solver field of the drive on the very same beds, paired with the runs above
-    arm = subprocess.run([sys.executable, script, "--quick", "--drop-set", "solver.iterations=120", "--compare",
-                          str(tmp_path), "--out", str(tmp_path / "it")], capture_output=True, text=True, env=env,
-                         timeout=300)
-    assert arm.returncode == 0, arm.stderr[-2000:]
+    # a solver field of the drive on the very same beds, paired with the runs above (in this process)
+    study = importlib.import_module("intrusion.run")
+    monkeypatch.setenv("BED2D_CACHE_DIR", str(cache_dir))
+    assert study.main(["--quick", "--drop-set", "solver.iterations=120", "--compare", str(tmp_path),
+                       "--out", str(tmp_path / "it")]) == 0
     changes = list(csv.DictReader((tmp_path / "it" / "intrusion_solver.csv").open()))
     assert [r["n_beds"] for r in changes] == ["2", "2", "2"] and changes[0]["change"] == "solver.iterations=120"
     assert all(math.isfinite(float(r["entry peak change"])) for r in changes)
     beds = [sorted(np.load(f)["position"].tobytes() for f in folder.glob("*.npz"))
             for folder in (tmp_path / "it" / "beds", cache_dir)]
     assert set(beds[0]) <= set(beds[1])   # the arm's beds are the reference's very grains
-    plan = subprocess.run([sys.executable, script, "--plan"], capture_output=True, text=True, timeout=60)
-    assert plan.returncode == 0 and "core-minutes" in plan.stdout and plan.stdout.count("V_c:") == 8
+    capsys.readouterr()
+    assert study.main(["--plan"]) == 0
+    printed = capsys.readouterr().out
+    assert "core-minutes" in printed and printed.count("V_c:") == 8
     for args, message in ((["--speeds", "0.5"], "--speeds 0.5: at least two"), (["--depth", "-1"], "--depth"),
                           (["--drop-set", "bed.friction=1"], "--drop-set bed.friction=1: only solver fields"),
                           (["--compare", str(tmp_path)], "needs --drop-set")):
-        bad = subprocess.run([sys.executable, script, "--plan", *args], capture_output=True, text=True, timeout=60)
-        assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and message in bad.stderr
+        assert study.main(["--plan", *args]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err
 
 
 def test_the_map_predicts_the_free_fall_of_the_law_it_holds():
