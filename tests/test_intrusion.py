@@ -163,7 +163,8 @@ def test_the_map_refuses_what_it_cannot_bin():
 
 @pytest.mark.slow
 def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one_line(tmp_path, cache_dir,
-                                                                                       monkeypatch, capsys):
+                                                                                       tiny_reproduce, monkeypatch,
+                                                                                       capsys):
     import os
     import subprocess
     import sys
@@ -194,7 +195,15 @@ def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one
     beds = [sorted(np.load(f)["position"].tobytes() for f in folder.glob("*.npz"))
             for folder in (tmp_path / "it" / "beds", cache_dir)]
     assert set(beds[0]) <= set(beds[1])   # the arm's beds are the reference's very grains
+    # the map's law from the tiny reproduce's impact speeds, on the same two beds
+    assert study.main(["--quick", "--out", str(tmp_path), "--free-fall", str(tiny_reproduce.out)]) == 0
+    falls = list(csv.DictReader((tmp_path / "intrusion_free_fall.csv").open()))
+    assert len(falls) == 5 and {r["n_beds"] for r in falls} == {"2"}   # the 5 moving speeds of 6
+    assert all(float(r["predicted/D_b"]) > 0 and float(r["final_depth/D_b"]) > 0 for r in falls)
+    assert all(float(r["predicted/D_b_ci68_low"]) < float(r["predicted/D_b_ci68_high"]) for r in falls)
     capsys.readouterr()
+    assert study.main(["--quick", "--out", str(tmp_path), "--free-fall", str(tmp_path / "it" / "beds")]) == 2
+    assert "no free-fall drops at rest" in capsys.readouterr().err
     assert study.main(["--plan"]) == 0
     printed = capsys.readouterr().out
     assert "core-minutes" in printed and printed.count("V_c:") == 8

@@ -2,7 +2,7 @@
 
     python experiments/studies/intrusion/run.py [--seeds 1 2 3 4] [--speeds 0.05 0.1 ... 7] [--depth 2.5]
         [--bin 0.25] [--surface 1] [--set section.field=value ...] [--workers N] [--out DIR] [--plan] [--quick]
-        [--drop-set solver.FIELD=VALUE ... --compare REFERENCE_DIR]
+        [--drop-set solver.FIELD=VALUE ... --compare REFERENCE_DIR] [--free-fall RUNS_DIR]
 
 The default's disk is driven down (drop.drive = "constant_speed") at each --speeds [sqrt(g D_b)] to --depth
 D_b on each seed's bed: a resumable sweep (the same command computes only what is missing). The force on
@@ -14,6 +14,9 @@ intrusion_drag.csv (C'(z), the exponent), intrusion_fits.csv, intrusion.md and i
 but not of the settling (its runs start from the very beds of the reference), and --compare REFERENCE_DIR
 (the same study without it) writes intrusion_solver.csv: each speed's paired change of the mean force below
 --surface and of the entry peak (the largest force within 0.5 D_b), mean over beds with its error.
+--free-fall RUNS_DIR (free-fall drops of the same configuration, e.g. `bed2d reproduce`'s, on the same beds)
+integrates the map's law from their impact speeds and writes intrusion_free_fall.csv beside their final
+depths and stop times.
 """
 
 import argparse
@@ -23,10 +26,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
 from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
-from intrusion.study import QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, paired_force_changes, plan, run  # noqa: E402
+from intrusion.study import (QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, free_fall_rows,  # noqa: E402
+                             paired_force_changes, plan, run)
 
 from bed2d import Config  # noqa: E402
 from bed2d.progress import Progress  # noqa: E402
+from bed2d.record import load_runs  # noqa: E402
 from bed2d.spec import ConfigError, quick_config  # noqa: E402
 from bed2d.spec_toml import with_overrides  # noqa: E402
 
@@ -42,6 +47,7 @@ def main(argv=None) -> int:
     ap.add_argument("--drop-set", action="append", default=[], metavar="solver.FIELD=VALUE",
                     help="a solver field of the drive, not of the settling")
     ap.add_argument("--compare", type=Path, metavar="DIR", help="the reference study's --out (with --drop-set)")
+    ap.add_argument("--free-fall", type=Path, metavar="RUNS_DIR", help="free-fall drops to predict from the map")
     ap.add_argument("--workers", type=int, help="worker processes (default: the cores; --quick: 1)")
     ap.add_argument("--out", type=Path, default=Path("experiments/output/intrusion"))
     ap.add_argument("--plan", action="store_true", help="print each speed's steps and the cost only")
@@ -90,6 +96,19 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     g = p.base.bed.gravity
+    if args.free_fall:
+        try:
+            rows = free_fall_rows(fmap, load_runs(args.free_fall), g)
+        except FileNotFoundError:
+            rows = []
+        if not rows:
+            print(f"error: --free-fall {args.free_fall}: no free-fall drops at rest", file=sys.stderr)
+            return 2
+        write_csv(args.out / "intrusion_free_fall.csv", rows)
+        for r in rows:
+            print(f"free fall at {r['impact_speed/V_c']:.3g} V_c: measured {r['final_depth/D_b']:.3f} +- "
+                  f"{r['final_depth/D_b_se']:.3f} D_b, the map's law {r['predicted/D_b']:.3f} "
+                  f"[{r['predicted/D_b_ci68_low']:.3f}, {r['predicted/D_b_ci68_high']:.3f}] D_b ({r['n_beds']} beds)")
     write_csv(args.out / "intrusion.csv", map_rows(fmap, g))
     write_csv(args.out / "intrusion_drag.csv", drag_rows(drag))
     write_csv(args.out / "intrusion_fits.csv", [numbers])

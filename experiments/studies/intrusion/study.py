@@ -99,3 +99,28 @@ def paired_force_changes(arm_runs, ref_runs, surface_db: float) -> list[dict]:
                      "mean force change_se": standard_error(x[:, 0]), "entry peak change": float(x[:, 1].mean()),
                      "entry peak change_se": standard_error(x[:, 1]), "n_beds": len(x)})
     return rows
+
+
+def free_fall_rows(fmap: ForceMap, drops, gravity: float) -> list[dict]:
+    """The map's law integrated from the free-fall drops' impact speeds (bed2d.analysis.intrusion.predict_free_fall)
+    beside their measured final depths and stop times, mean over beds with its standard error, speed by speed."""
+    from bed2d.analysis import mean_over_realizations
+    from bed2d.analysis.intrusion import predict_free_fall
+    moving = [r for r in drops if r.ok and r.config.drop.drive == "free" and r.summary.impact_speed > 0]
+    speeds = sorted({round(r.summary.impact_speed, 9) for r in moving})
+    pred = predict_free_fall(fmap, speeds, gravity)
+    d_b, t_c = fmap.diameter, math.sqrt(fmap.diameter / gravity)
+    rows = []
+    for i, v in enumerate(speeds):
+        at = [r for r in moving if round(r.summary.impact_speed, 9) == v]
+        seeds = [r.config.bed.seed for r in at]
+        depth, depth_se, n = mean_over_realizations([r.summary.final_depth for r in at], seeds)
+        stop, stop_se, _ = mean_over_realizations([r.summary.stop_time for r in at], seeds)
+        lo, hi = pred.final_depth_ci68[i]
+        rows.append({"impact_speed/V_c": v / math.sqrt(gravity * d_b), "n_beds": n,
+                     "final_depth/D_b": depth / d_b, "final_depth/D_b_se": depth_se / d_b,
+                     "predicted/D_b": pred.final_depth[i] / d_b, "predicted/D_b_ci68_low": lo / d_b,
+                     "predicted/D_b_ci68_high": hi / d_b, "predicted / measured": pred.final_depth[i] / depth,
+                     "stop_time/T_c": stop / t_c, "stop_time/T_c_se": stop_se / t_c,
+                     "predicted stop_time/T_c": pred.stop_time[i] / t_c})
+    return rows
