@@ -176,7 +176,7 @@ def test_the_record_holds_the_angle_and_a_fixed_intruder_keeps_its_own(shape_dro
     assert meta["units"]["trajectory"]["angle"] == "rad" and meta["config"]["projectile"]["shape"] == "nose"
     assert meta["units"]["rotation"] == "rad" and math.isfinite(meta["drift"])
     header = (tmp_path / "run" / "trajectory.csv").read_text().splitlines()[0]
-    assert header.endswith(",x,angle,omega")
+    assert header.endswith(",x,angle,omega,f_x,torque")
 
 
 def test_box2d_drops_a_fixed_nose_deeper_than_a_fixed_plate_and_lets_a_tilted_nose_turn(tiny, tiny_bed, shape_drops):
