@@ -148,6 +148,32 @@ def test_a_drag_that_is_not_quadratic_shows_its_exponent():
     assert np.nanmax(np.abs(fit.exponent - 1.0)) < 0.15 and np.all(fit.exponent < 1.5)
 
 
+def test_the_entry_peak_and_where_it_halves_are_read_on_bins():
+    from bed2d.analysis.intrusion import entry_transients
+    # a peak of 10 N at 1 mm relaxing as exp(-(z - 1 mm)/2 mm) onto 40 z: halves at 1 mm + 2 ln 2 mm (+ the rise)
+    law = lambda z, v: 40.0 * z + np.where(z < 1e-3, 1e4 * z, 10.0 * np.exp(-(z - 1e-3) / 2e-3))  # noqa: E731
+    (fast,) = entry_transients(synthetic(law, speeds=(1.0,), seeds=(1,)), bin_width=2e-4, window=5e-3)
+    assert fast.peak_depth == pytest.approx(1.1e-3, abs=1.5e-4) and fast.peak_force == pytest.approx(10.0, rel=0.05)
+    assert fast.relax_depth == pytest.approx(1e-3 + 2e-3 * math.log(2), abs=3e-4)
+    assert fast.relax_time == pytest.approx(fast.relax_depth / 1.0)
+    (rising,) = entry_transients(synthetic(lambda z, v: 40.0 * z, speeds=(1.0,), seeds=(1,)), 2e-4, 5e-3)
+    assert math.isnan(rising.relax_depth) and rising.peak_depth > 4.5e-3   # no transient: the force only rises
+
+
+def test_the_crossover_is_where_the_depth_part_overtakes_the_speed_part():
+    from bed2d.analysis.intrusion import crossover_depths
+    # F = 40 z + 1.5 v^2: the speed's part equals the depth's at z* = 1.5 (v^2 - v_slow^2) / 40 (minus the
+    # slowest speed's own small drag in its branch)
+    speeds = (0.02, 0.3, 0.6, 2.0)
+    fmap = force_map(synthetic(lambda z, v: 40.0 * z + 1.5 * v**2, speeds=speeds), bin_width=5e-4)
+    z = crossover_depths(fmap)
+    assert math.isnan(z[0])
+    for v, zc in zip(speeds[1:3], z[1:3]):
+        exact = (1.5 * (v**2 - 0.02**2) - 1.5 * 0.02**2) / 40.0
+        assert zc == pytest.approx(exact, abs=3e-4)
+    assert math.isnan(z[3])   # 1.5 x 4 / 40 = 15 cm: beyond the map's 3 cm
+
+
 def test_the_map_refuses_what_it_cannot_bin():
     with pytest.raises(ValueError, match="no driven runs"):
         force_map([], bin_width=0.001)
@@ -191,12 +217,18 @@ def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one
                        "--out", str(tmp_path / "it")]) == 0
     changes = list(csv.DictReader((tmp_path / "it" / "intrusion_solver.csv").open()))
     assert [r["n_beds"] for r in changes] == ["2", "2", "2"] and changes[0]["change"] == "solver.iterations=120"
-    assert all(math.isfinite(float(r["entry peak change"])) for r in changes)
+    assert all(math.isfinite(float(r["entry peak change"])) and math.isfinite(float(r["slope change"]))
+               for r in changes)
+    entry = list(csv.DictReader((tmp_path / "intrusion_entry.csv").open()))
+    assert len(entry) == 3 and all(float(r["peak/(m g)"]) > 0 for r in entry) and "crossover time/T_c" in entry[0]
     beds = [sorted(np.load(f)["position"].tobytes() for f in folder.glob("*.npz"))
             for folder in (tmp_path / "it" / "beds", cache_dir)]
     assert set(beds[0]) <= set(beds[1])   # the arm's beds are the reference's very grains
     # the map's law from the tiny reproduce's impact speeds, on the same two beds
     assert study.main(["--quick", "--out", str(tmp_path), "--free-fall", str(tiny_reproduce.out)]) == 0
+    assert study.main(["--quick", "--speeds", "1", "--drop-set", "solver.iterations=120", "--compare",
+                       str(tmp_path), "--out", str(tmp_path / "it1")]) == 0   # one speed: the comparison alone
+    assert [r["n_beds"] for r in csv.DictReader((tmp_path / "it1" / "intrusion_solver.csv").open())] == ["2"]
     falls = list(csv.DictReader((tmp_path / "intrusion_free_fall.csv").open()))
     assert len(falls) == 5 and {r["n_beds"] for r in falls} == {"2"}   # the 5 moving speeds of 6
     assert all(float(r["predicted/D_b"]) > 0 and float(r["final_depth/D_b"]) > 0 for r in falls)
@@ -207,7 +239,7 @@ def test_the_quick_intrusion_study_writes_the_map_over_beds_and_bad_input_is_one
     assert study.main(["--plan"]) == 0
     printed = capsys.readouterr().out
     assert "core-minutes" in printed and printed.count("V_c:") == 8
-    for args, message in ((["--speeds", "0.5"], "--speeds 0.5: at least two"), (["--depth", "-1"], "--depth"),
+    for args, message in ((["--speeds", "0.5"], "--speeds 0.5: each > 0, at least two"), (["--depth", "-1"], "--depth"),
                           (["--drop-set", "bed.friction=1"], "--drop-set bed.friction=1: only solver fields"),
                           (["--compare", str(tmp_path)], "needs --drop-set")):
         assert study.main(["--plan", *args]) == 2

@@ -113,6 +113,12 @@ def force_map(records: list[IntrusionRecord], bin_width: float, max_depth: float
                     n_beds=n_beds, diameter=first.diameter, mass=first.mass, areal_density=first.areal_density)
 
 
+def mean_force(record: IntrusionRecord, top: float, bottom: float) -> float:
+    """A record's force [N] averaged from depth ``top`` to ``bottom`` [m]: at constant speed, over time."""
+    inside = (record.depth >= top) & (record.depth <= bottom)
+    return float(np.mean(record.force[inside])) if inside.any() else math.nan
+
+
 def binned_mean(depth: np.ndarray, value: np.ndarray, edges: np.ndarray) -> np.ndarray:
     """The mean of ``value`` over the samples whose depth falls in each bin [edges[j], edges[j+1]) (NaN where
     none does): at constant speed, the time average over the bin."""
@@ -272,3 +278,69 @@ def predict_free_fall(fmap: ForceMap, impact_speeds, gravity: float, n_draws: in
     with np.errstate(all="ignore"):
         ci = np.nanpercentile(draws, [16, 84], axis=0).T if np.isfinite(draws).any() else np.full((len(v0), 2), np.nan)
     return FreeFallPrediction(impact_speed=v0, final_depth=depth, stop_time=t_stop, final_depth_ci68=ci)
+
+
+@dataclass(frozen=True)
+class EntryTransient:
+    """One driven run's entry: its force's peak within ``window`` of the surface and where it relaxes."""
+
+    speed: float           # [m/s]
+    seed: int
+    peak_force: float      # [N], of the force averaged over depth bins (one step's impulse is the solver's)
+    peak_depth: float      # [m]
+    relax_depth: float     # [m]: the first depth past the peak where the binned force is half the peak;
+                           # NaN where it never falls that far (no transient: the force keeps rising)
+
+    @property
+    def relax_time(self) -> float:
+        """[s] from first contact: at constant speed, depth / speed."""
+        return self.relax_depth / self.speed
+
+
+def entry_transients(records: list[IntrusionRecord], bin_width: float, window: float) -> list[EntryTransient]:
+    """Each record's entry transient, on its force averaged over depth bins of ``bin_width`` [m]: the
+    largest bin within ``window`` [m] of the surface, and the depth at which the force, past it, first
+    falls to half of it (linear between bin centres)."""
+    out = []
+    for r in records:
+        edges = np.arange(0.0, float(np.max(r.depth)) + 1e-12, bin_width)
+        f = binned_mean(r.depth, r.force, edges)
+        z = (edges[:-1] + edges[1:]) / 2
+        inside = np.nonzero((z <= window) & np.isfinite(f))[0]
+        if not len(inside):
+            continue
+        j = int(inside[np.argmax(f[inside])])
+        below = np.nonzero(np.isfinite(f[j:]) & (f[j:] <= f[j] / 2))[0]
+        relax = math.nan
+        if len(below):
+            k = j + int(below[0])
+            relax = float(np.interp(f[j] / 2, [f[k], f[k - 1]], [z[k], z[k - 1]]))
+        out.append(EntryTransient(speed=r.speed, seed=r.seed, peak_force=float(f[j]), peak_depth=float(z[j]),
+                                  relax_depth=relax))
+    return out
+
+
+def crossover_depths(fmap: ForceMap, reference: int = 0) -> np.ndarray:
+    """At each speed (not the ``reference``, the slowest), the depth [m] at which the speed-dependent part
+    F(z, v) - F_qs(z) falls to the quasi-static branch F_qs(z) itself, the first time (linear between bins):
+    above it the force depends mostly on speed, below it mostly on depth, in the sense of Roth, Han & Jaeger
+    (PRL 2021), whose crossover time is this depth / v. NaN where the excess stays above F_qs over the whole
+    map (the crossover is deeper than the map), 0 where it never exceeds it."""
+    qs = fmap.force[reference]
+    out = np.full(len(fmap.speeds), np.nan)
+    for i in range(len(fmap.speeds)):
+        if i == reference:
+            continue
+        gap = (fmap.force[i] - qs) - qs          # > 0: the speed's part dominates
+        ok = np.isfinite(gap)
+        z, gap = fmap.depth[ok], gap[ok]
+        if not len(z):
+            continue
+        if gap[0] <= 0:
+            out[i] = 0.0
+            continue
+        after = np.nonzero(gap <= 0)[0]
+        if len(after):
+            k = int(after[0])
+            out[i] = float(np.interp(0.0, [gap[k], gap[k - 1]], [z[k], z[k - 1]]))
+    return out

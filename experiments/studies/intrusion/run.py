@@ -8,12 +8,15 @@ The default's disk is driven down (drop.drive = "constant_speed") at each --spee
 D_b on each seed's bed: a resumable sweep (the same command computes only what is missing). The force on
 it is averaged over depth bins of --bin D_b, then over bed realizations (bed2d.analysis.intrusion): the
 map F(z, v), the slowest speed's slope k past --surface D_b, and F - F_slowest against v^2 at each depth:
-C'(z) = m/d1 and the speed's exponent. Writes in --out: intrusion.csv (the map, SI and in V_c, D_b, m g),
-intrusion_drag.csv (C'(z), the exponent), intrusion_fits.csv, intrusion.md and intrusion.png.
+C'(z) = m/d1 and the speed's exponent; each speed's entry transient (its peak, where it halves) and the
+depth and time at which the quasi-static branch overtakes the speed's part (the crossover of Roth, Han &
+Jaeger). Writes in --out: intrusion.csv (the map, SI and in V_c, D_b, m g), intrusion_drag.csv (C'(z), the
+exponent), intrusion_fits.csv, intrusion_entry.csv, intrusion.md and intrusion.png.
 --plan prints each speed's steps and the cost, runs nothing. --drop-set changes a solver field of the drive
 but not of the settling (its runs start from the very beds of the reference), and --compare REFERENCE_DIR
 (the same study without it) writes intrusion_solver.csv: each speed's paired change of the mean force below
---surface and of the entry peak (the largest force within 0.5 D_b), mean over beds with its error.
+--surface, of the entry peak (the largest force within 0.5 D_b) and of the force's slope below --surface,
+mean over beds with its error (one speed is enough).
 --free-fall RUNS_DIR (free-fall drops of the same configuration, e.g. `bed2d reproduce`'s, on the same beds)
 integrates the map's law from their impact speeds and writes intrusion_free_fall.csv beside their final
 depths and stop times.
@@ -26,8 +29,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
 from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
-from intrusion.study import (QUICK_SPEEDS, SPEEDS, STEP_SECONDS, fits, free_fall_rows,  # noqa: E402
-                             paired_force_changes, plan, run)
+from intrusion.study import (QUICK_SPEEDS, SPEEDS, STEP_SECONDS, entry_rows, fits,  # noqa: E402
+                             free_fall_rows, paired_force_changes, plan, run)
 
 from bed2d import Config  # noqa: E402
 from bed2d.progress import Progress  # noqa: E402
@@ -56,8 +59,9 @@ def main(argv=None) -> int:
     args.workers = args.workers or (1 if args.quick else None)  # quick runs cost less than a pool's start
     speeds = args.speeds or (QUICK_SPEEDS if args.quick else SPEEDS)
     try:
-        if min(speeds) <= 0 or len(set(speeds)) < 2:
-            raise ConfigError(f"--speeds {' '.join(f'{v:g}' for v in speeds)}: at least two, each > 0")
+        if min(speeds) <= 0 or len(set(speeds)) < (1 if args.compare else 2):
+            raise ConfigError(f"--speeds {' '.join(f'{v:g}' for v in speeds)}: each > 0, at least two "
+                              "(one with --compare)")
         if not (args.depth > 0 and 0 < args.bin <= args.depth and 0 <= args.surface < args.depth):
             raise ConfigError("--depth must be > 0, --bin in (0, --depth], --surface in [0, --depth)")
         base = with_overrides(quick_config() if args.quick else Config(), args.set)
@@ -86,7 +90,10 @@ def main(argv=None) -> int:
         for r in rows:
             print(f"{' '.join(args.drop_set)} at {r['speed/V_c']:.3g} V_c: mean force {r['mean force change']:+.1%} "
                   f"+- {r['mean force change_se']:.1%}, entry peak {r['entry peak change']:+.1%} "
-                  f"+- {r['entry peak change_se']:.1%} ({r['n_beds']} beds)")
+                  f"+- {r['entry peak change_se']:.1%}, slope {r['slope change']:+.1%} +- {r['slope change_se']:.1%} "
+                  f"({r['n_beds']} beds)")
+        if len(p.speeds_vc) < 2:  # one speed: the comparison is all there is
+            return 0
     failed = [r for r in runs if not r.ok]
     if failed:
         print(f"{len(failed)} runs did not reach their depth: {sorted({r.status for r in failed})}")
@@ -96,27 +103,32 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     g = p.base.bed.gravity
+    entry = entry_rows([r for r in runs if r.ok])
+    free_fall = []
     if args.free_fall:
         try:
-            rows = free_fall_rows(fmap, load_runs(args.free_fall), g)
+            free_fall = free_fall_rows(fmap, load_runs(args.free_fall), g)
         except FileNotFoundError:
-            rows = []
-        if not rows:
+            pass
+        if not free_fall:
             print(f"error: --free-fall {args.free_fall}: no free-fall drops at rest", file=sys.stderr)
             return 2
-        write_csv(args.out / "intrusion_free_fall.csv", rows)
-        for r in rows:
+        write_csv(args.out / "intrusion_free_fall.csv", free_fall)
+        for r in free_fall:
             print(f"free fall at {r['impact_speed/V_c']:.3g} V_c: measured {r['final_depth/D_b']:.3f} +- "
                   f"{r['final_depth/D_b_se']:.3f} D_b, the map's law {r['predicted/D_b']:.3f} "
                   f"[{r['predicted/D_b_ci68_low']:.3f}, {r['predicted/D_b_ci68_high']:.3f}] D_b ({r['n_beds']} beds)")
     write_csv(args.out / "intrusion.csv", map_rows(fmap, g))
     write_csv(args.out / "intrusion_drag.csv", drag_rows(drag))
     write_csv(args.out / "intrusion_fits.csv", [numbers])
+    write_csv(args.out / "intrusion_entry.csv", entry)
     command = "python experiments/studies/intrusion/run.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    (args.out / "intrusion.md").write_text(markdown(fmap, numbers, drag, g, command.strip()))
-    figure(fmap, drag, g, args.out / "intrusion.png")
-    print(markdown(fmap, numbers, drag, g, command.strip()))
-    print(f"wrote {args.out / 'intrusion.csv'}, intrusion_drag.csv, intrusion_fits.csv, intrusion.md and intrusion.png")
+    text = markdown(fmap, numbers, drag, entry, g, command.strip())
+    (args.out / "intrusion.md").write_text(text)
+    figure(fmap, drag, g, args.out / "intrusion.png", free_fall)
+    print(text)
+    print(f"wrote {args.out / 'intrusion.csv'}, intrusion_drag.csv, intrusion_fits.csv, intrusion_entry.csv, "
+          "intrusion.md and intrusion.png")
     return 0
 
 

@@ -73,17 +73,20 @@ def fits(runs, bin_db: float, surface_db: float) -> tuple[ForceMap, dict, object
     return fmap, numbers, drag
 
 
-def force_measures(run, surface_db: float, entry_db: float = 0.5) -> tuple[float, float]:
-    """A driven run's mean force [N] from ``surface_db`` D_b to its depth, and its peak force [N] within the
-    first ``entry_db`` D_b (the entry transient, set by the solver in a rigid model)."""
+def force_measures(run, surface_db: float, entry_db: float = 0.5) -> tuple[float, float, float]:
+    """A driven run's mean force [N] from ``surface_db`` D_b to its depth, its peak force [N] within the
+    first ``entry_db`` D_b (the entry transient, set by the solver in a rigid model), and the slope [N/m] of a
+    line fitted to its force from ``surface_db`` D_b down (k, at the slow end)."""
     traj, d_b = run.trajectory, run.config.projectile.diameter
     depth, force = -traj.z[traj.t >= 0], traj.f_contact[traj.t >= 0]
-    return float(force[depth >= surface_db * d_b].mean()), float(force[depth <= entry_db * d_b].max())
+    below = depth >= surface_db * d_b
+    return (float(force[below].mean()), float(force[depth <= entry_db * d_b].max()),
+            float(np.polyfit(depth[below], force[below], 1)[0]))
 
 
 def paired_force_changes(arm_runs, ref_runs, surface_db: float) -> list[dict]:
-    """Each speed's relative change of the mean force and of the entry peak, arm against reference on the
-    same (bed, speed), mean over beds with its standard error."""
+    """Each speed's relative change of the mean force, of the entry peak and of the slope, arm against
+    reference on the same (bed, speed), mean over beds with its standard error."""
     from bed2d.analysis import standard_error
     ref = {(r.config.bed.seed, r.config.drop.drive_speed): force_measures(r, surface_db) for r in ref_runs if r.ok}
     by_speed: dict[float, list] = {}
@@ -97,7 +100,8 @@ def paired_force_changes(arm_runs, ref_runs, surface_db: float) -> list[dict]:
         x = np.array(x)
         rows.append({"speed/V_c": v / vc(arm_runs[0].config), "mean force change": float(x[:, 0].mean()),
                      "mean force change_se": standard_error(x[:, 0]), "entry peak change": float(x[:, 1].mean()),
-                     "entry peak change_se": standard_error(x[:, 1]), "n_beds": len(x)})
+                     "entry peak change_se": standard_error(x[:, 1]), "slope change": float(x[:, 2].mean()),
+                     "slope change_se": standard_error(x[:, 2]), "n_beds": len(x)})
     return rows
 
 
@@ -123,4 +127,43 @@ def free_fall_rows(fmap: ForceMap, drops, gravity: float) -> list[dict]:
                      "predicted/D_b_ci68_high": hi / d_b, "predicted / measured": pred.final_depth[i] / depth,
                      "stop_time/T_c": stop / t_c, "stop_time/T_c_se": stop_se / t_c,
                      "predicted stop_time/T_c": pred.stop_time[i] / t_c})
+    return rows
+
+
+def entry_rows(runs, bin_db: float = 0.05, window_db: float = 0.5) -> list[dict]:
+    """Each speed's entry transient (bed2d.analysis.intrusion.entry_transients on bins of ``bin_db`` D_b,
+    the peak within ``window_db`` D_b) and its crossover (crossover_depths, each bed's own map on the study's
+    bins): mean over beds with its standard error, in m g, D_b and T_c = sqrt(D_b/g)."""
+    from bed2d.analysis import standard_error
+    from bed2d.analysis.intrusion import crossover_depths, entry_transients
+    recs = intrusion_records(runs)
+    d_b, g = recs[0].diameter, runs[0].config.bed.gravity
+    w, t_c, v_c = recs[0].mass * g, math.sqrt(d_b / g), math.sqrt(g * d_b)
+    entries = entry_transients(recs, bin_db * d_b, window_db * d_b)
+    cross: dict[float, list] = {}
+    for s in sorted({r.seed for r in recs}):
+        fmap = force_map([r for r in recs if r.seed == s], bin_width=0.25 * d_b)
+        for v, z in zip(fmap.speeds[1:], crossover_depths(fmap)[1:]):
+            cross.setdefault(float(v), []).append(z)
+    reach = fmap.depth[-1] + 0.125 * d_b
+
+    def mean_se(x):
+        x = np.asarray(x, dtype=float)
+        x = x[np.isfinite(x)]
+        return (float(x.mean()), standard_error(x), len(x)) if len(x) else (math.nan, math.nan, 0)
+    rows = []
+    for v in sorted({e.speed for e in entries}):
+        at = [e for e in entries if e.speed == v]
+        peak, peak_se, n = mean_se([e.peak_force / w for e in at])
+        relax, relax_se, n_relax = mean_se([e.relax_depth / d_b for e in at])
+        zc = np.array(cross.get(float(v), []), dtype=float)
+        z, z_se, n_z = mean_se(zc / d_b)
+        rows.append({"speed/V_c": v / v_c, "n_beds": n, "peak/(m g)": peak, "peak/(m g)_se": peak_se,
+                     "peak depth/D_b": float(np.mean([e.peak_depth for e in at])) / d_b,
+                     "half-peak depth/D_b": relax, "half-peak depth/D_b_se": relax_se, "n_relaxed": n_relax,
+                     "crossover depth/D_b": z, "crossover depth/D_b_se": z_se,
+                     "crossover time/T_c": z * d_b / v / t_c if n_z else math.nan,
+                     "crossover time/T_c_se": z_se * d_b / v / t_c if n_z else math.nan,
+                     "n_crossed": n_z, "n_beyond_map": int(np.sum(np.isnan(zc))),
+                     "crossover time/T_c beyond": reach / v / t_c})
     return rows
