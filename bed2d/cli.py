@@ -105,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--shapes", action="store_true",
                    help="also check (i), that a sharper nose goes deeper: a 30-degree nose of the disk's width and "
                         "mass on the same beds from the 2 highest heights, kept in DIR-nose (about a third more time)")
+    p.add_argument("--intrusion", action="store_true",
+                   help="also check (j), that the force at constant speed grows with speed: the disk driven at 0.4, "
+                        "1.6 and 7 sqrt(g D_b) into the same beds to 1.5 D_b, kept in DIR-driven (minutes)")
     p.set_defaults(func=cmd_check)
 
     p = sub.add_parser("sweep", help="the drops of a [sweep] table (heights x seeds x any field), resumable")
@@ -308,18 +311,18 @@ def cmd_sweep(args) -> int:
 
 def cmd_check(args) -> int:
     from .analysis.trends import format_table
-    from .execution.pipelines import check, denser_config, nose_config
+    from .execution.pipelines import ARMS, check, denser_config, driven_config, nose_config
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
     spec = _series_spec(args)
     options = _options(args)
     _check_execution(args, spec.configs(cfg))
-    if args.packing:
-        denser_config(cfg)  # a configuration it cannot make denser is refused before any drop
-    if args.shapes:
-        nose_config(cfg)    # and one with no disk to compare the nose with
-    _, trends, res = _run(check, cfg, out, spec, options, args.scaling, args.packing, args.shapes,
-                          progress=_progress(args), **_run_options(args))
+    arms = tuple(name for name in ARMS if getattr(args, name))
+    # a configuration an arm cannot make (no denser pour, no disk, not pymunk) is refused before any drop
+    for name, make in (("packing", denser_config), ("shapes", nose_config), ("intrusion", driven_config)):
+        if name in arms:
+            make(cfg)
+    _, trends, res = _run(check, cfg, out, spec, options, arms, progress=_progress(args), **_run_options(args))
     print(format_table(trends))
     if res is not None and res.closure:
         from .output.report import closure_headline

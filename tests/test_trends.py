@@ -1,9 +1,9 @@
 """The physics trend suite: `bed2d check` on the default configuration, one test per trend.
 
-The drops (`bed2d check --scaling --shapes`'s default set: 6 bed realizations x 8 impact speeds, twice,
-the second time by a projectile half as dense, and a 30-degree nose from the 2 highest heights on the
-same beds; about 20 minutes on 2 cores) are computed once per test session through the command line,
-exactly as a user's CI would.
+The drops (`bed2d check --scaling --shapes --intrusion`'s default set: 6 bed realizations x 8 impact
+speeds, twice, the second time by a projectile half as dense, a 30-degree nose from the 2 highest heights
+and the disk driven at 3 constant speeds on the same beds; about 22 minutes on 2 cores) are computed once
+per test session through the command line, exactly as a user's CI would.
 """
 
 import importlib
@@ -27,14 +27,14 @@ LABELS = ["runs", "(a)", "(b)", "(c)", "(d)", "(e)", "(f)"]
 def default_check(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("check")
     code = main(["check", "--out", str(out), "--quiet", "--cache-dir", str(cache_dir), "--scaling",
-                 "--shapes"])
+                 "--shapes", "--intrusion"])
     trends = {t["label"]: t for t in json.loads((out / "check.json").read_text())}
     return code, trends
 
 
 @pytest.mark.trends
 @pytest.mark.slow
-@pytest.mark.parametrize("label", LABELS + ["(g)", "(i)"])
+@pytest.mark.parametrize("label", LABELS + ["(g)", "(i)", "(j)"])
 def test_default_configuration_trend(default_check, label):
     _, trends = default_check
     t = trends[label]
@@ -268,6 +268,19 @@ def test_sharper_nose_check_reads_the_depth_ratio_of_paired_drops_and_only_those
     assert paired_log_ratio(disk, extra) == paired_log_ratio(disk, nose)
 
 
+def test_the_intrusion_check_reads_each_speed_against_the_next_on_the_same_beds():
+    from bed2d.analysis.trends import force_grows_with_speed
+    rng = np.random.default_rng(4)
+    speeds = (0.1, 0.4, 1.0)
+    forces = [(seed, v, (1 + 3 * v**2) * (1 + 0.05 * rng.standard_normal())) for seed in (1, 2, 3, 4) for v in speeds]
+    t = force_grows_with_speed(forces, v_c=0.1)
+    assert t.passed and t.label == "(j)" and t.measured.count("over 4 beds") == 2 and "F(4 V_c)/F(1 V_c)" in t.measured
+    flat = [(s, v, f if v < 1.0 else f / 4) for s, v, f in forces]   # the fastest speed pushes less
+    assert not force_grows_with_speed(flat, v_c=0.1).passed
+    assert not force_grows_with_speed([f for f in forces if f[0] == 1], v_c=0.1).passed   # one bed: no interval
+    assert not force_grows_with_speed([], v_c=0.1).passed
+
+
 def test_the_nose_check_with_no_disk_at_rest_fails_without_a_drop(tmp_path):
     from conftest import tiny_config
     from bed2d.execution.pipelines import shape_trend
@@ -287,19 +300,20 @@ def test_an_arm_with_a_drop_not_at_rest_fails_its_row_and_counts_the_drops(tmp_p
     assert not t.passed and t.label == "(i)" and t.measured == f"2 of the nose's drops failed (in {tmp_path})"
 
 
-def test_check_with_scaling_packing_and_shapes_drops_a_lighter_projectile_denser_beds_and_a_nose_beside_it(
+def test_check_with_every_arm_drops_a_lighter_projectile_denser_beds_a_nose_and_a_driven_disk_beside_it(
         tmp_path, cache_dir, capsys):
     from conftest import tiny_config
-    from bed2d.analysis.trends import (NOSE_HALF_ANGLE, denser_bed_stops_shallower, depth_grows_with_density,
-                                       sharper_nose_goes_deeper)
+    from bed2d.analysis.intrusion import intrusion_records, mean_force
+    from bed2d.analysis.trends import (INTRUSION_SPEEDS, INTRUSION_WINDOW, NOSE_HALF_ANGLE, denser_bed_stops_shallower,
+                                       depth_grows_with_density, force_grows_with_speed, sharper_nose_goes_deeper)
     from bed2d.record import load_runs
     path = tmp_path / "tiny.toml"
     path.write_text(tiny_config().to_toml())
     code = main(["check", "--config", str(path), "--out", str(tmp_path / "o"), "--seeds", "1", "2", "3",
                  "--heights", "4", "--quiet", "--bootstrap", "50", "--cache-dir", str(cache_dir), "--scaling",
-                 "--packing", "--shapes", "--workers", "1"])
+                 "--packing", "--shapes", "--intrusion", "--workers", "1"])
     table = {t["label"]: t for t in json.loads((tmp_path / "o" / "check.json").read_text())}
-    assert list(table) == LABELS + ["(g)", "(h)", "(i)"]
+    assert list(table) == LABELS + ["(g)", "(h)", "(i)", "(j)"]
     assert code == (0 if all(t["passed"] for t in table.values()) else 1)  # exit 1 exactly when a row fails
     runs = load_runs(tmp_path / "o")
     light = load_runs(tmp_path / "o-lighter")
@@ -319,8 +333,14 @@ def test_check_with_scaling_packing_and_shapes_drops_a_lighter_projectile_denser
     drops = [[(r.config.bed.seed, r.config.drop.height, r.summary.final_depth) for r in rs] for rs in (runs, nose)]
     assert table["(i)"]["measured"] == sharper_nose_goes_deeper(*drops).measured
     assert table["(i)"]["passed"]   # on the tiny bed too the nose goes deeper (test_shapes: 18.6 mm against 7.5)
+    driven = intrusion_records(load_runs(tmp_path / "o-driven"))   # the same beds, at each speed, to 1.5 D_b
+    v_c = math.sqrt(tiny_config().bed.gravity * tiny_config().projectile.diameter)
+    assert sorted({round(r.speed / v_c, 6) for r in driven}) == list(INTRUSION_SPEEDS) and len(driven) == 9
+    d_b = tiny_config().projectile.diameter
+    forces = [(r.seed, r.speed, mean_force(r, INTRUSION_WINDOW[0] * d_b, INTRUSION_WINDOW[1] * d_b)) for r in driven]
+    assert table["(j)"]["measured"] == force_grows_with_speed(forces, v_c).measured
     printed = capsys.readouterr().out
-    assert "(g)" in printed and "(h)" in printed and "(i)" in printed
+    assert "(g)" in printed and "(h)" in printed and "(i)" in printed and "(j)" in printed
     frictionless = tiny_config(bed={"friction": 0.0, "wall_friction": 0.0}, projectile={"friction": 0.0})
     path.write_text(frictionless.to_toml())
     assert main(["check", "--config", str(path), "--out", str(tmp_path / "f"), "--packing", "--quiet"]) == 2
@@ -329,3 +349,7 @@ def test_check_with_scaling_packing_and_shapes_drops_a_lighter_projectile_denser
     assert main(["check", "--config", str(path), "--out", str(tmp_path / "p"), "--shapes", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "projectile.shape = 'plate': check --shapes compares a nose with" in err
+    path.write_text(tiny_config(solver={"engine": "box2d"}).to_toml())
+    assert main(["check", "--config", str(path), "--out", str(tmp_path / "b"), "--intrusion", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "solver.engine = 'box2d', projectile.shape = 'disk': check --intrusion" in err

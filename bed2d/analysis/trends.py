@@ -25,7 +25,10 @@ it applied, so a failure reads as physics, not as a bare assertion:
     the projectile shallower: the same seeds' beds poured at DENSE_POUR_FRICTION, the same heights;
 (i) with ``bed2d check --shapes`` only: the shape study's result (docs/shapes.md), a sharper nose goes
     deeper at equal mass per width: a nose of NOSE_HALF_ANGLE degrees, rotation fixed, against the
-    configured disk on the same beds from the check's SHAPE_HEIGHTS highest heights.
+    configured disk on the same beds from the check's SHAPE_HEIGHTS highest heights;
+(j) with ``bed2d check --intrusion`` only: the driven-intrusion study's result (docs/intrusion.md), the
+    force at constant speed grows with speed: the disk driven at each of INTRUSION_SPEEDS into the same
+    beds, its mean force from INTRUSION_WINDOW[0] to INTRUSION_WINDOW[1] D_b larger at each faster speed.
 """
 
 from __future__ import annotations
@@ -51,6 +54,12 @@ NOSE_HALF_ANGLE = 30.0
 SHAPE_HEIGHTS = 2
 """``bed2d check --shapes`` drops a nose of NOSE_HALF_ANGLE degrees from the check's SHAPE_HEIGHTS highest heights."""
 NOSE_TREND = f"a sharper nose goes deeper: a {NOSE_HALF_ANGLE:g}-degree nose against the disk, at equal m/W"
+INTRUSION_SPEEDS = (0.4, 1.6, 7.0)
+"""``bed2d check --intrusion`` drives the disk at these speeds [sqrt(g D_b)]: on 4 beds every one of them
+has more force than the one before, bed by bed (docs/intrusion.md)."""
+INTRUSION_WINDOW = (0.5, 1.5)
+"""The depths [D_b] over which it averages the force: past the entry's peak (halved by 0.3 D_b at 7 V_c)."""
+INTRUSION_TREND = "the force at constant speed grows with speed"
 DENSE_POUR_FRICTION = 0.0
 """``bed2d check --packing`` pours the same seeds' beds at this friction, then restores the configured one:
 the densest of the protocols (on the default 0.843 under the impact point against 0.803)."""
@@ -186,6 +195,28 @@ def sharper_nose_goes_deeper(disk, nose) -> Trend:
     mean, half, n = paired_log_ratio(disk, nose)
     return Trend("(i)", NOSE_TREND, bool(mean - half > 0), f"d_nose/d = {_ratio_text(mean, half)} over {n} beds",
                  "the ratio's 95 % interval (t over beds) lies above 1")
+
+
+def force_grows_with_speed(forces, v_c: float) -> Trend:
+    """Check (j): the mean force of a driven disk grows with its speed, from paired runs.
+
+    forces: (seed, drive speed [m/s], mean force [N]) of every run on the same beds at each speed. For
+    each speed and the next faster one, log(F_fast / F_slow) is taken bed by bed; its 95 % interval
+    (Student's t over the beds) must lie above 0 for every pair.
+    """
+    by_speed: dict[float, dict[int, float]] = {}
+    for seed, v, f in forces:
+        by_speed.setdefault(v, {})[seed] = f
+    speeds, texts, passed = sorted(by_speed), [], len(by_speed) >= 2
+    for slow, fast in zip(speeds, speeds[1:]):
+        r = np.array([math.log(by_speed[fast][s] / by_speed[slow][s]) for s in by_speed[slow]
+                      if s in by_speed[fast] and by_speed[fast][s] > 0 and by_speed[slow][s] > 0])
+        half = float(stats.t.isf(0.025, len(r) - 1) * standard_error(r)) if len(r) >= 2 else math.nan
+        mean = float(r.mean()) if len(r) else math.nan
+        passed = passed and bool(mean - half > 0)
+        texts.append(f"F({fast / v_c:.2g} V_c)/F({slow / v_c:.2g} V_c) = {_ratio_text(mean, half)} over {len(r)} beds")
+    return Trend("(j)", INTRUSION_TREND, passed, "; ".join(texts) or "no driven run",
+                 "each ratio's 95 % interval (t over beds) lies above 1")
 
 
 def drag_exists_at_every_depth(res: ForceLawResult, fixed_depths: list[DepthCoefficient] | None = None) -> Trend:

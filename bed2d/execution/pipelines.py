@@ -13,8 +13,9 @@ import json
 from pathlib import Path
 
 from ..analysis import AnalysisError, AnalysisOptions, ForceLawResult, analyze
-from ..analysis.trends import (DENSE_POUR_FRICTION, DENSITY_SCALING_FACTOR, NOSE_HALF_ANGLE, NOSE_TREND, SHAPE_HEIGHTS,
-                               Trend, check_trends, denser_bed_stops_shallower, depth_grows_with_density,
+from ..analysis.trends import (DENSE_POUR_FRICTION, DENSITY_SCALING_FACTOR, INTRUSION_SPEEDS, INTRUSION_TREND,
+                               INTRUSION_WINDOW, NOSE_HALF_ANGLE, NOSE_TREND, SHAPE_HEIGHTS, Trend, check_trends,
+                               denser_bed_stops_shallower, depth_grows_with_density, force_grows_with_speed,
                                sharper_nose_goes_deeper)
 from ..record import Run, atomic_write, nan_to_none
 from ..spec import Config, ConfigError
@@ -59,17 +60,17 @@ def reproduce(base: Config, out: str | Path, spec: SweepSpec | None = None, work
 
 
 def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptions | None = None,
-          scaling: bool = False, packing: bool = False, shapes: bool = False,
-          **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
+          arms: tuple[str, ...] = (), **run_options) -> tuple[SweepResult, list[Trend], ForceLawResult | None]:
     """The drops of ``spec`` on ``base`` (reused where ``out`` has them), their analysis and the trend checks.
 
     check.json in ``out`` holds the table; forcelaw.json and summary.md the analysis, closed laws
     included. When the analysis is impossible the list holds one failed "analysis" trend that says
-    why, and the result is None. scaling: also check (g) on the same drops by a lighter projectile,
-    kept in ``beside(out, "lighter")`` (apart, so that no analysis of ``out`` mixes two projectiles).
-    packing: also check (h) on the same seeds' beds poured denser, kept in ``beside(out, "denser")``.
-    shapes: also check (i) by a nose on the same beds from the highest heights, kept in ``beside(out, "nose")``.
-    run_options: those of :func:`bed2d.execution.sweep.run_drops`.
+    why, and the result is None. ``arms``, names of :data:`ARMS`, each one more check on the same beds
+    with its drops kept beside ``out`` (apart, so that no analysis of ``out`` mixes two projectiles):
+    "scaling", (g) by a lighter projectile, in ``beside(out, "lighter")``; "packing", (h) on the same
+    seeds' beds poured denser, in ``beside(out, "denser")``; "shapes", (i) by a nose from the highest
+    heights, in ``beside(out, "nose")``; "intrusion", (j) the disk driven at constant speeds, in
+    ``beside(out, "driven")``. run_options: those of :func:`bed2d.execution.sweep.run_drops`.
     """
     from ..output.report import bed_summary, excluded_runs, write_reports
     sweep = run_sweep(base, spec, out, **run_options)
@@ -83,12 +84,9 @@ def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptio
     except AnalysisError as exc:
         trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
                         "at least 3 drops at rest reaching 2 fixed depths")]
-    if scaling:
-        trends.append(density_trend(base, usable, spec, beside(out, "lighter"), **run_options))
-    if packing:
-        trends.append(packing_trend(base, usable, spec, beside(out, "denser"), **run_options))
-    if shapes:
-        trends.append(shape_trend(base, usable, spec, beside(out, "nose"), **run_options))
+    for name in arms:
+        trend, folder = ARMS[name]
+        trends.append(trend(base, usable, spec, beside(out, folder), **run_options))
     with atomic_write(Path(out) / "check.json") as fh:
         json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
     return sweep, trends, res
@@ -193,3 +191,36 @@ def impact_gif(cfg: Config, path: Path, cache_dir=None, progress=None, use_cache
     bed, _ = get_bed(cfg.bed, cfg.solver, cache_dir=cache_dir, use_cache=use_cache, progress=progress)
     animate_drop(bed, cfg, path, progress=progress)
     return path
+
+
+def driven_config(base: Config) -> Config:
+    """``base``'s disk driven at constant speed to INTRUSION_WINDOW[1] D_b (at the first of INTRUSION_SPEEDS)."""
+    if base.solver.engine != "pymunk" or base.projectile.shape != "disk":
+        raise ConfigError(f"solver.engine = {base.solver.engine!r}, projectile.shape = {base.projectile.shape!r}: "
+                          "check --intrusion drives a disk on pymunk (which reports its contact forces)")
+    d_b = base.projectile.diameter
+    return base.replace(drop={"drive": "constant_speed", "drive_speed": round(INTRUSION_SPEEDS[0] * _vc(base), 9),
+                              "drive_depth": round(INTRUSION_WINDOW[1] * d_b, 9)})
+
+
+def _vc(cfg: Config) -> float:
+    return (cfg.bed.gravity * cfg.projectile.diameter) ** 0.5
+
+
+def intrusion_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, **run_options) -> Trend:
+    """Check (j): the disk driven at each of INTRUSION_SPEEDS into the same beds as ``runs``."""
+    from ..analysis.intrusion import intrusion_records, mean_force
+    speeds = tuple(round(v * _vc(base), 9) for v in INTRUSION_SPEEDS)
+    sweep = run_sweep(driven_config(base), SweepSpec(seeds=spec.seeds, axes={"drop.drive_speed": speeds}), out,
+                      **run_options)
+    if failed := failed_arm(sweep, "(j)", INTRUSION_TREND, "the driven disk's", out):
+        return failed
+    d_b = base.projectile.diameter
+    forces = [(r.seed, r.speed, mean_force(r, INTRUSION_WINDOW[0] * d_b, INTRUSION_WINDOW[1] * d_b))
+              for r in intrusion_records(sweep.runs)]
+    return force_grows_with_speed(forces, _vc(base))
+
+
+ARMS = {"scaling": (density_trend, "lighter"), "packing": (packing_trend, "denser"),
+        "shapes": (shape_trend, "nose"), "intrusion": (intrusion_trend, "driven")}
+"""``check``'s optional checks: the name (a ``bed2d check --NAME`` flag) -> (its trend, its folder's suffix)."""
