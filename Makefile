@@ -2,7 +2,7 @@
 #   make demo   installs bed2d in .venv and runs its main job on the embedded default
 #   make test   installs the test extra and runs the test suite (all but the physics trend suite) on every core
 #   make coverage  the test suite under coverage (a quarter slower)
-#   make test-trends  the physics trend suite: `bed2d check --scaling --shapes` on the default, one test per trend
+#   make test-trends  the physics trend suite: `bed2d check --scaling --shapes --intrusion` on the default, one test per trend
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin

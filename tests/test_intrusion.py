@@ -263,3 +263,16 @@ def test_the_map_predicts_the_free_fall_of_the_law_it_holds():
                       bin_width=0.002)
     lo, hi = predict_free_fall(noisy, v0, g, n_draws=30).final_depth_ci68.T
     assert np.all(lo < hi) and np.all(lo > 0)
+
+
+def test_the_cost_of_a_precision_scales_the_jackknife_error_over_beds():
+    import importlib
+    from scipy import stats
+    cost = importlib.import_module("intrusion.cost")
+    x = {1: 1.0, 2: 1.2, 3: 0.9, 4: 1.1, 5: 1.05}
+    value, se = cost.jackknife(lambda beds: np.mean([x[b] for b in beds]), x)
+    assert value == pytest.approx(np.mean(list(x.values())))
+    assert se == pytest.approx(np.std(list(x.values()), ddof=1) / math.sqrt(5))   # the jackknife of a mean
+    n = cost.beds_needed(1.0, 0.1, n_measured=4)   # 10 % on 4 beds is 20 % per bed
+    assert stats.t.isf(0.025, n - 1) * 0.2 / math.sqrt(n) <= 0.1 < stats.t.isf(0.025, n - 2) * 0.2 / math.sqrt(n - 1)
+    assert cost.beds_needed(1.0, 0.01, n_measured=4) == 3   # 2 % a bed: 2 beds fail only on t(1 dof) = 12.7

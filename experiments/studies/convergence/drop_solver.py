@@ -1,7 +1,8 @@
 """The drop phase's settings (solver, far-grain freezing, rest time) on the very same beds: what moves d1, k/m,
 the depth drift, the final depth and the stop time.
 
-    python experiments/studies/convergence/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32] [--heights 8]
+    python experiments/studies/convergence/drop_solver.py [--out experiments/output/drop_solver] [--seeds 17 .. 32]
+                                      [--heights 8 | --speeds 1 4 7]
                                       [--arms iterations_120 dt_5e-5 ...] [--depths 0.5 0.75 1 1.25]
                                       [--config FILE.toml] [--set section.field=value ...]
 
@@ -46,9 +47,9 @@ from bed2d.analysis.resampling import standard_error
 from bed2d.sim.cache import share_beds
 from bed2d.progress import Progress
 from bed2d.record import atomic_write
-from bed2d.spec import G, Config, ConfigError
+from bed2d.spec import G, MIN_OVERLAP_RELAXATION_TIME, Config, ConfigError
 from bed2d.spec_toml import load_config
-from bed2d.execution.sweep import SweepSpec, run_sweep
+from bed2d.execution.sweep import SweepSpec, height_for_speed, run_sweep
 
 ARMS = {
     "iterations_15": {"solver": {"iterations": 15}},
@@ -61,6 +62,11 @@ ARMS = {
     "dt_5e-5": {"solver": {"dt": 5e-5}},
     "dt_2.5e-5": {"solver": {"dt": 2.5e-5}},
     "dt_2.5e-5_iterations_15": {"solver": {"dt": 2.5e-5, "iterations": 15}},
+    # pymunk's overlap relaxation (its collision bias), the analogue of Box2D's push-out speed: the fastest it
+    # allows (solver.overlap_relaxation_time's minimum, 1/700 s) and 4 and 16 times the default 2.5 ms
+    "overlap_relaxation_min": {"solver": {"overlap_relaxation_time": MIN_OVERLAP_RELAXATION_TIME}},
+    "overlap_relaxation_0.01": {"solver": {"overlap_relaxation_time": 0.01}},
+    "overlap_relaxation_0.04": {"solver": {"overlap_relaxation_time": 0.04}},
     "freeze_beyond_5": {"drop": {"freeze_beyond": 5.0}},
     "freeze_beyond_0": {"drop": {"freeze_beyond": 0.0}},
     "rest_time_0.01": {"drop": {"rest_time": 0.01}},
@@ -110,6 +116,19 @@ def paired_change(res, ref, field: str) -> tuple[float, float]:
     return float(rel.mean()), standard_error(rel)
 
 
+def paired_change_by_speed(res, ref, field: str = "final_depth") -> dict[float, tuple[float, float, int]]:
+    """:func:`paired_change` at each impact speed [sqrt(g D_b)]: (mean, its standard error over the
+    paired drops, their number)."""
+    vc = np.sqrt(G * res.diameter)
+    old = {(x.seed, x.height): getattr(x, field) for x in ref.drops}
+    out: dict[float, list] = {}
+    for x in res.drops:
+        o = old.get((x.seed, x.height), np.nan)
+        if o > 0 and np.isfinite(getattr(x, field)):
+            out.setdefault(round(x.impact_speed / vc, 2), []).append(getattr(x, field) / o - 1)
+    return {v: (float(np.mean(r)), standard_error(r), len(r)) for v, r in sorted(out.items())}
+
+
 def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
     d = res.diameter
     real, real_ref = res.realizations, ref.realizations
@@ -139,6 +158,7 @@ def summarize(name: str, res, ref, wall: float, wall_ref: float) -> dict:
     row["depth_drift_ci95"] = depth_drift_interval(c, std)["ci"]
     for field in ("final_depth", "stop_time"):
         row[f"{field}_change"], row[f"{field}_change_se"] = paired_change(res, ref, field)
+    row["final_depth_change_by_speed"] = paired_change_by_speed(res, ref)
     row["drop_wall_time_ratio"] = wall / wall_ref
     return row
 
@@ -174,6 +194,14 @@ def to_markdown(rows: list[dict], depths, seeds) -> str:
             + f" | {r['depth_drift']:.2f} [{lo:.2f}, {hi:.2f}] | {r['final_depth_change']:+.1%} +- "
             f"{r['final_depth_change_se']:.1%} | {r['stop_time_change']:+.1%} +- {r['stop_time_change_se']:.1%} "
             f"| {r['drop_wall_time_ratio']:.2f} |")
+    speeds = sorted({v for r in rows for v in r["final_depth_change_by_speed"]})
+    lines += ["", "Final depth change by impact speed (paired drop by drop, +- its standard error over the beds):",
+              "", "| arm | " + " | ".join(f"{v:g} sqrt(g D_b)" for v in speeds) + " |",
+              "|---|" + "---|" * len(speeds)]
+    for r in rows[1:]:
+        by = r["final_depth_change_by_speed"]
+        lines.append(f"| {r['arm']} | " + " | ".join(f"{by[v][0]:+.1%} +- {by[v][1]:.1%} ({by[v][2]})" if v in by
+                                                     else "" for v in speeds) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -209,7 +237,9 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.FIELD=VALUE",
                     help="override one field of the configuration, e.g. --set bed.friction=0.3 (repeatable)")
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(17, 33)))
-    ap.add_argument("--heights", type=int, default=8)
+    ap.add_argument("--heights", type=int, default=8, help="impact speeds, evenly from 0 to 7 sqrt(g D_b)")
+    ap.add_argument("--speeds", type=float, nargs="+", metavar="V/V_c",
+                    help="these impact speeds [sqrt(g D_b)] instead of --heights")
     ap.add_argument("--arms", nargs="+", default=["iterations_15", "iterations_30", "iterations_120", "dt_5e-5"],
                     choices=list(ARMS))
     ap.add_argument("--depths", type=float, nargs="+", metavar="Z/D_b",
@@ -220,7 +250,12 @@ def main() -> None:
         ap.error(f"--seeds: need at least 3 realizations for standard errors, got {len(args.seeds)}")
     try:  # bad input: one line, before any drop is run
         base = load_config(args.config, args.overrides)
-        spec = SweepSpec(seeds=tuple(args.seeds), speeds=args.heights)
+        if args.speeds and min(args.speeds) < 0:
+            raise ConfigError(f"--speeds: each >= 0, not {min(args.speeds):g}")
+        vc = np.sqrt(base.bed.gravity * base.projectile.diameter)
+        spec = (SweepSpec(seeds=tuple(args.seeds), heights=tuple(height_for_speed(v * vc, base.bed.gravity)
+                                                                 for v in args.speeds))
+                if args.speeds else SweepSpec(seeds=tuple(args.seeds), speeds=args.heights))
         if args.depths:
             AnalysisOptions(depths_in_diameters=tuple(args.depths))
     except (ConfigError, ValueError) as exc:
@@ -233,7 +268,9 @@ def main() -> None:
             continue
         res, wall = run_arm(base, name, spec, args.out, args.workers, args.depths)
         rows.append(summarize(name, res, ref, wall, wall_ref))
-    flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else v) for k, v in r.items() if k != "change"}
+    flat = [{k: (";".join(f"{x:.6g}" for x in v) if isinstance(v, list) else
+                 ";".join(f"{s:g}:{m:.6g}:{e:.6g}" for s, (m, e, _) in v.items()) if isinstance(v, dict) else v)
+             for k, v in r.items() if k != "change"}
             | {"change": ";".join(f"{sec}.{k}={v}" for sec, d in r["change"].items() for k, v in d.items())}
             for r in rows]
     tag = "_".join(f"{z:g}" for z in ref.options.depths_in_diameters)

@@ -17,9 +17,10 @@ but not of the settling (its runs start from the very beds of the reference), an
 (the same study without it) writes intrusion_solver.csv: each speed's paired change of the mean force below
 --surface, of the entry peak (the largest force within 0.5 D_b) and of the force's slope below --surface,
 mean over beds with its error (one speed is enough).
---free-fall RUNS_DIR (free-fall drops of the same configuration, e.g. `bed2d reproduce`'s, on the same beds)
-integrates the map's law from their impact speeds and writes intrusion_free_fall.csv beside their final
-depths and stop times.
+--free-fall RUNS_DIR (free-fall drops of the same configuration, e.g. `bed2d reproduce`'s or `bed2d check`'s)
+integrates the map's law from their impact speeds and writes intrusion_free_fall.csv beside the final depths
+and stop times of those on the map's beds; and, on 3 or more beds that both have, intrusion_cost.csv: the
+beds and core-minutes each protocol needs to pin its friction and its drag to 10 % (95 %).
 """
 
 import argparse
@@ -28,8 +29,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
+from intrusion.cost import cost_rows  # noqa: E402
 from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
-from intrusion.study import (QUICK_SPEEDS, SPEEDS, STEP_SECONDS, entry_rows, fits,  # noqa: E402
+from intrusion.study import (QUICK_SPEEDS, SPEEDS, entry_rows, fits,  # noqa: E402
                              free_fall_rows, paired_force_changes, plan, run)
 
 from bed2d import Config  # noqa: E402
@@ -77,9 +79,8 @@ def main(argv=None) -> int:
     steps = p.steps()
     for v, n in zip(p.speeds_vc, steps):
         print(f"{v:g} V_c: {n} steps a run, {len(p.spec.seeds)} beds")
-    core_min = sum(steps) * len(p.spec.seeds) * STEP_SECONDS / 60
-    print(f"in all {sum(steps) * len(p.spec.seeds)} steps, about {core_min:.0f} core-minutes on the default bed "
-          "(and a settle a bed)")
+    print(f"in all {sum(steps) * len(p.spec.seeds)} steps, about {p.core_minutes():.0f} core-minutes on the default "
+          "bed (and a settle a bed)")
     if args.plan:
         return 0
     runs = run(p, args.out, drop_set, workers=args.workers, progress=Progress(quiet=args.quick))
@@ -107,13 +108,25 @@ def main(argv=None) -> int:
     free_fall = []
     if args.free_fall:
         try:
-            free_fall = free_fall_rows(fmap, load_runs(args.free_fall), g)
+            free_fall = free_fall_rows(fmap, load_runs(args.free_fall), g, p.spec.seeds)
         except FileNotFoundError:
             pass
         if not free_fall:
-            print(f"error: --free-fall {args.free_fall}: no free-fall drops at rest", file=sys.stderr)
+            print(f"error: --free-fall {args.free_fall}: no free-fall drops at rest on the beds of --seeds",
+                  file=sys.stderr)
             return 2
         write_csv(args.out / "intrusion_free_fall.csv", free_fall)
+        try:
+            cost = cost_rows([r for r in runs if r.ok], [r for r in load_runs(args.free_fall) if r.ok and
+                                                        r.config.drop.drive == "free"], args.surface)
+        except ValueError as exc:  # fewer than 3 beds with both: no errors to scale
+            print(f"no cost table: {exc}")
+        else:
+            write_csv(args.out / "intrusion_cost.csv", cost)
+            for r in cost:
+                print(f"{r['protocol']} {r['quantity']}: {r['value']:.4g}, jackknife se {r['jackknife se / value']:.1%} "
+                      f"on {r['beds']} beds; {r['beds for 10 % (95 %)']} beds for 10 % (95 %), "
+                      f"{r['core-minutes for 10 % (95 %)']:.0f} core-minutes")
         for r in free_fall:
             print(f"free fall at {r['impact_speed/V_c']:.3g} V_c: measured {r['final_depth/D_b']:.3f} +- "
                   f"{r['final_depth/D_b_se']:.3f} D_b, the map's law {r['predicted/D_b']:.3f} "

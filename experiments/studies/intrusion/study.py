@@ -16,9 +16,10 @@ from bed2d.sim.cache import share_beds
 SPEEDS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 7.0)
 """Drive speeds [sqrt(g D_b)]: two decades, log-spaced, to the drops' top impact speed."""
 QUICK_SPEEDS = (0.2, 1.0, 3.0)
-STEP_SECONDS = 0.025
-"""One core's wall time [s] of a step of the default bed (4,804 grains): docs/performance.md's 20 ms at
-4,051 grains, scaled by N^1.31."""
+SLOW_STEP_SECONDS, STEP_SECONDS, SLOW_BELOW = 0.040, 0.020, 0.15
+"""Wall time [s] of a driven step of the default bed (4,804 grains), 2 processes on 2 cores: measured on
+the study's own runs, 0.040 below SLOW_BELOW sqrt(g D_b) (a slow drive keeps more of the bed awake) and
+0.020 above."""
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,11 @@ class Plan:
     base: Config            # driven, at the study's depth
     spec: SweepSpec         # seeds x drive speeds
     speeds_vc: tuple[float, ...]
+
+    def core_minutes(self) -> float:
+        """The plan's cost [core-minutes] at the measured wall time of a step at each speed."""
+        return sum(n * (SLOW_STEP_SECONDS if v < SLOW_BELOW else STEP_SECONDS)
+                   for v, n in zip(self.speeds_vc, self.steps())) * len(self.spec.seeds) / 60
 
     def steps(self) -> list[int]:
         """Steps of one run at each speed: the gap and the depth at its speed."""
@@ -105,12 +111,14 @@ def paired_force_changes(arm_runs, ref_runs, surface_db: float) -> list[dict]:
     return rows
 
 
-def free_fall_rows(fmap: ForceMap, drops, gravity: float) -> list[dict]:
+def free_fall_rows(fmap: ForceMap, drops, gravity: float, seeds) -> list[dict]:
     """The map's law integrated from the free-fall drops' impact speeds (bed2d.analysis.intrusion.predict_free_fall)
-    beside their measured final depths and stop times, mean over beds with its standard error, speed by speed."""
+    beside their measured final depths and stop times on the map's beds ``seeds``, mean over beds with its
+    standard error, speed by speed."""
     from bed2d.analysis import mean_over_realizations
     from bed2d.analysis.intrusion import predict_free_fall
-    moving = [r for r in drops if r.ok and r.config.drop.drive == "free" and r.summary.impact_speed > 0]
+    moving = [r for r in drops if r.ok and r.config.drop.drive == "free" and r.summary.impact_speed > 0
+              and r.config.bed.seed in set(seeds)]
     speeds = sorted({round(r.summary.impact_speed, 9) for r in moving})
     pred = predict_free_fall(fmap, speeds, gravity)
     d_b, t_c = fmap.diameter, math.sqrt(fmap.diameter / gravity)
