@@ -270,7 +270,8 @@ def test_the_cost_of_a_precision_scales_the_jackknife_error_over_beds():
     from scipy import stats
     cost = importlib.import_module("intrusion.cost")
     x = {1: 1.0, 2: 1.2, 3: 0.9, 4: 1.1, 5: 1.05}
-    value, se = cost.jackknife(lambda beds: np.mean([x[b] for b in beds]), x)
+    from bed2d.analysis.resampling import jackknife
+    value, se = jackknife(lambda beds: np.mean([x[b] for b in beds]), x)
     assert value == pytest.approx(np.mean(list(x.values())))
     assert se == pytest.approx(np.std(list(x.values()), ddof=1) / math.sqrt(5))   # the jackknife of a mean
     n = cost.beds_needed(1.0, 0.1, n_measured=4)   # 10 % on 4 beds is 20 % per bed

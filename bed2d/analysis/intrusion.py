@@ -185,10 +185,12 @@ class DragFit:
         return self.joint / (self.areal_density * self.diameter)
 
 
-def drag_coefficients(fmap: ForceMap, reference: int = 0) -> DragFit:
+def drag_coefficients(fmap: ForceMap, reference: int = 0, surface: float = 0.0) -> DragFit:
     """At each depth, the excess over the ``reference`` (slowest) speed against v^2 - v_ref^2, a line through
     0 weighted by the errors where there are some; the exponent from log(excess) against log(v) over the
-    faster speeds; the joint C' over every depth and speed."""
+    faster speeds; the joint C' over every speed and every depth from ``surface`` [m] down, each point
+    counted alike (weights from standard errors over a few beds are noisy themselves: on 4 beds they let
+    one bin dominate, and leaving one bed out moved a weighted joint C' from 0.09 to 0.17)."""
     v = fmap.speeds
     faster = np.arange(len(v)) != reference
     if faster.sum() < 1:
@@ -203,8 +205,9 @@ def drag_coefficients(fmap: ForceMap, reference: int = 0) -> DragFit:
         y = excess[:, j]
         if faster.sum() >= 2 and np.all(y > 0):
             expo[j] = stats.linregress(np.log(v[faster]), np.log(y)).slope
-    ok = np.isfinite(excess)
-    joint, joint_se = _through_origin(np.broadcast_to(x[:, None], excess.shape)[ok], excess[ok], se[ok])
+    ok = np.isfinite(excess) & (fmap.depth >= surface)[None, :]
+    joint, joint_se = _through_origin(np.broadcast_to(x[:, None], excess.shape)[ok], excess[ok],
+                                      np.full(int(ok.sum()), np.nan))
     return DragFit(depth=fmap.depth, coefficient=coef, coefficient_se=coef_se, exponent=expo, joint=joint,
                    joint_se=joint_se, mass=fmap.mass, diameter=fmap.diameter, areal_density=fmap.areal_density)
 

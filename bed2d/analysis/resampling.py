@@ -72,6 +72,17 @@ def standard_error(x) -> float:
     return float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
 
 
+def jackknife(estimate, seeds) -> tuple[float, float]:
+    """``estimate(seeds)`` (a number from the data of those bed realizations) on every realization, and its
+    jackknife standard error, leaving one realization out at a time (3 or more)."""
+    seeds = sorted(seeds)
+    if len(seeds) < 3:
+        raise ValueError(f"jackknife: {len(seeds)} realizations; needs 3")
+    each = np.array([estimate([s for s in seeds if s != out]) for out in seeds], dtype=float)
+    n = len(seeds)
+    return float(estimate(seeds)), float(math.sqrt((n - 1) / n * np.sum((each - each.mean()) ** 2)))
+
+
 def mean_over_realizations(values, seeds) -> tuple[float, float, int]:
     """Mean and standard error over bed realizations of per-drop ``values``: the drops of one seed are
     averaged first, so that several drops on one bed (impact points) count as one realization.

@@ -10,6 +10,7 @@ from scipy import stats
 
 from bed2d.analysis import drop_data
 from bed2d.analysis.closure import fit_law
+from bed2d.analysis.resampling import jackknife
 from bed2d.analysis.intrusion import drag_coefficients, force_map, intrusion_records, quasi_static_slope
 from bed2d.analysis.laws import FORMS
 
@@ -18,15 +19,6 @@ PRECISION = 0.10
 FREE_FALL_FORM = "paper_entry"
 """The free fall's law: F0 + k s, one d1 and an entry loss, fitted on every bed's drops at once (the
 closure's best form on 32 beds, docs/validation.md section 7)."""
-
-
-def jackknife(estimate, seeds) -> tuple[float, float]:
-    """``estimate(seeds)`` on every bed and its jackknife standard error, leaving one bed out at a time."""
-    seeds = sorted(seeds)
-    full = estimate(seeds)
-    each = np.array([estimate([s for s in seeds if s != out]) for out in seeds])
-    n = len(seeds)
-    return float(full), float(math.sqrt((n - 1) / n * np.sum((each - each.mean()) ** 2)))
 
 
 def beds_needed(value: float, se: float, n_measured: int, precision: float = PRECISION) -> int:
@@ -38,17 +30,27 @@ def beds_needed(value: float, se: float, n_measured: int, precision: float = PRE
     return n
 
 
+def fastest_excess(fmap, surface: float) -> float:
+    """C' [N s^2/m^2] from the map's fastest speed alone: its excess over the slowest, averaged over the
+    bins past ``surface`` [m], over v_fast^2 - v_slow^2 (a design of two speeds a bed)."""
+    past = fmap.depth >= surface
+    excess = np.nanmean(fmap.force[-1, past] - fmap.force[0, past])
+    return float(excess / (fmap.speeds[-1] ** 2 - fmap.speeds[0] ** 2))
+
+
 def cost_rows(driven_runs, free_runs, surface_db: float) -> list[dict]:
-    """For the driven map's k (its slowest speed, past ``surface_db`` D_b) and its one v^2 coefficient C',
-    and the free fall's k/m and c = 1/d1 (FREE_FALL_FORM): the estimate on the beds that both have, its
-    jackknife error over them, the beds that pin it to PRECISION (95 %), and their core-minutes at the
-    runs' own wall times (each protocol's runs of a bed, mean over beds)."""
+    """For the driven map's k (its slowest speed, past ``surface_db`` D_b) and its v^2 coefficient C' (the
+    joint fit past the surface, and the fastest speed alone), and the free fall's k/m and c = 1/d1 (the paper's fixed depths,
+    and FREE_FALL_FORM on energy): the estimate on the beds that both have, its jackknife error over them,
+    the beds that pin it to PRECISION (95 %), and their core-minutes at the runs' own wall times (each
+    protocol's runs of a bed, mean over beds)."""
+    from bed2d.analysis import AnalysisOptions, analyze
     recs = intrusion_records(driven_runs)
     seeds = sorted({r.seed for r in recs} & {r.config.bed.seed for r in free_runs})
     if len(seeds) < 3:
         raise ValueError(f"cost_rows: {len(seeds)} beds with both driven and free-fall runs; needs 3")
     d_b = recs[0].diameter
-    slowest = min(r.speed for r in recs)
+    slowest, fastest = min(r.speed for r in recs), max(r.speed for r in recs)
 
     def driven_map(beds):
         return force_map([r for r in recs if r.seed in beds], bin_width=0.25 * d_b)
@@ -58,18 +60,29 @@ def cost_rows(driven_runs, free_runs, surface_db: float) -> list[dict]:
     def free_law(beds):
         return fit_law([d for s in beds for d in drops[s]], form).parameters(d_b)
 
+    def fixed_depths(beds):
+        return analyze([d for s in beds for d in drops[s]], AnalysisOptions(n_bootstrap=10))
+
     def per_bed_core_min(runs, only=lambda r: True):
         walls = [sum(r.wall_time for r in runs if r.config.bed.seed == s and only(r)) for s in seeds]
         return float(np.mean(walls)) / 60
-    arms = [("driven", "k [N/m], the slowest speed's slope",
-             lambda b: quasi_static_slope(driven_map(b), surface_db * d_b).slope,
-             per_bed_core_min(driven_runs, lambda r: r.config.drop.drive_speed == slowest), "the slowest speed"),
-            ("driven", "C' [N s^2/m^2], one v^2 coefficient", lambda b: drag_coefficients(driven_map(b)).joint,
-             per_bed_core_min(driven_runs), "every speed"),
-            ("free fall", f"k/m [1/s^2], {FREE_FALL_FORM}", lambda b: free_law(b)["k_over_m"],
-             per_bed_core_min(free_runs), "every height"),
-            ("free fall", f"c = 1/d1 [1/m], {FREE_FALL_FORM}", lambda b: free_law(b)["c"],
-             per_bed_core_min(free_runs), "every height")]
+    slow = per_bed_core_min(driven_runs, lambda r: r.config.drop.drive_speed == slowest)
+    two = per_bed_core_min(driven_runs, lambda r: r.config.drop.drive_speed in (slowest, fastest))
+    every, falls = per_bed_core_min(driven_runs), per_bed_core_min(free_runs)
+    arms = [("driven", "k [N/m]: the slowest speed's slope",
+             lambda b: quasi_static_slope(driven_map(b), surface_db * d_b).slope, slow, "the slowest speed"),
+            ("driven", "C' [N s^2/m^2]: one v^2 coefficient past the surface, every speed",
+             lambda b: drag_coefficients(driven_map(b), surface=surface_db * d_b).joint, every, "every speed"),
+            ("driven", "C' [N s^2/m^2]: the fastest speed's excess", lambda b: fastest_excess(driven_map(b),
+             surface_db * d_b), two, "the slowest and the fastest speed"),
+            ("free fall", "k/m [1/s^2]: the paper's fixed depths and collapse", lambda b: fixed_depths(b).k_over_m,
+             falls, "every height"),
+            ("free fall", "c = 1/d1 [1/m]: the paper's fixed depths", lambda b: fixed_depths(b).c, falls,
+             "every height"),
+            ("free fall", f"k/m [1/s^2]: {FREE_FALL_FORM} on energy", lambda b: free_law(b)["k_over_m"], falls,
+             "every height"),
+            ("free fall", f"c = 1/d1 [1/m]: {FREE_FALL_FORM} on energy", lambda b: free_law(b)["c"], falls,
+             "every height")]
     rows = []
     for protocol, quantity, estimate, core_min, runs in arms:
         value, se = jackknife(estimate, seeds)

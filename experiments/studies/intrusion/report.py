@@ -45,9 +45,9 @@ def markdown(fmap, numbers: dict, drag, entry: list[dict], g: float, command: st
     for j, z in enumerate(fmap.depth):
         lines.append(f"| {z / d:.3g} | " + " | ".join(f"{fmap.force[i, j] / w:.3g} +- {fmap.force_se[i, j] / w:.2g}"
                                                     for i in range(len(fmap.speeds))) + " |")
-    lines += ["", "| fitted | value | se |", "|---|---|---|"]
+    lines += ["", "| fitted | value | se (the fit's) | se (jackknife over beds) |", "|---|---|---|---|"]
     for key in ("(k/m)/(g/D_b)", "d1/D_b"):
-        lines.append(f"| {key} | {numbers[key]:.4g} | {numbers[key + '_se']:.2g} |")
+        lines.append(f"| {key} | {numbers[key]:.4g} | {numbers[key + '_se']:.2g} | {numbers[key + '_se over beds']:.2g} |")
     lines.append(f"| C (2D, m v^2/d1 = C rho_A D_b v^2) | {numbers['C']:.4g} | |")
     lines += ["", "| z/D_b | C' [N s^2/m^2] | exponent of v |", "|---|---|---|"]
     lines += [f"| {z / d:.3g} | {c:.3g} +- {s:.2g} | {n:.2f} |"

@@ -16,6 +16,9 @@ from bed2d.sim.cache import share_beds
 SPEEDS = (0.05, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 7.0)
 """Drive speeds [sqrt(g D_b)]: two decades, log-spaced, to the drops' top impact speed."""
 QUICK_SPEEDS = (0.2, 1.0, 3.0)
+QUASI_STATIC_MAX = 0.2
+"""The slowest speed [sqrt(g D_b)] is the quasi-static branch, for the crossover, at or below this: the map's
+force at 0.05-0.2 V_c is one curve within its errors (docs/intrusion.md)."""
 SLOW_STEP_SECONDS, STEP_SECONDS, SLOW_BELOW = 0.040, 0.020, 0.15
 """Wall time [s] of a driven step of the default bed (4,804 grains), 2 processes on 2 cores: measured on
 the study's own runs, 0.040 below SLOW_BELOW sqrt(g D_b) (a slow drive keeps more of the bed awake) and
@@ -63,18 +66,31 @@ def run(p: Plan, out: Path, drop_set: Config | None = None, **sweep) -> list:
 
 
 def fits(runs, bin_db: float, surface_db: float) -> tuple[ForceMap, dict, object]:
-    """The force map in bins of ``bin_db`` D_b, the slow branch's slope past ``surface_db`` D_b, C'(z)."""
+    """The force map in bins of ``bin_db`` D_b, the slow branch's slope and the joint C' past ``surface_db``
+    D_b (their errors: the fits' own and the jackknife over beds), C'(z)."""
     d_b = runs[0].config.projectile.diameter
     fmap = force_map(intrusion_records(runs), bin_width=bin_db * d_b)
     slope = quasi_static_slope(fmap, surface=surface_db * d_b)
-    drag = drag_coefficients(fmap)
+    drag = drag_coefficients(fmap, surface=surface_db * d_b)
     g = runs[0].config.bed.gravity
     k, k_se = slope.k_over_m(fmap.mass)
-    numbers = {"k [N/m]": slope.slope, "k_se": slope.slope_se, "k/m [1/s^2]": k, "k/m_se": k_se,
-               "(k/m)/(g/D_b)": k * d_b / g, "(k/m)/(g/D_b)_se": k_se * d_b / g,
+    from bed2d.analysis.resampling import jackknife
+    recs = intrusion_records(runs)
+    if len({r.seed for r in recs}) >= 3:
+        def beds_map(beds):
+            return force_map([r for r in recs if r.seed in beds], bin_width=bin_db * d_b)
+        seeds = {r.seed for r in recs}
+        k_jack = jackknife(lambda b: quasi_static_slope(beds_map(b), surface=surface_db * d_b).slope, seeds)[1]
+        c_jack = jackknife(lambda b: drag_coefficients(beds_map(b), surface=surface_db * d_b).joint, seeds)[1]
+    else:
+        k_jack = c_jack = math.nan
+    d1_rel = drag.drag_length / d_b / drag.joint if drag.joint > 0 else math.nan   # d(d1/D_b) / dC'
+    numbers = {"k [N/m]": slope.slope, "k_se": slope.slope_se, "k_se over beds": k_jack, "k/m [1/s^2]": k,
+               "k/m_se": k_se, "(k/m)/(g/D_b)": k * d_b / g, "(k/m)/(g/D_b)_se": k_se * d_b / g,
+               "(k/m)/(g/D_b)_se over beds": k_jack / fmap.mass * d_b / g,
                "F_qs intercept [N]": slope.intercept, "C' [N s^2/m^2]": drag.joint, "C'_se": drag.joint_se,
-               "d1 [m]": drag.drag_length, "d1/D_b": drag.drag_length / d_b,
-               "d1/D_b_se": drag.mass / drag.joint**2 * drag.joint_se / d_b if drag.joint > 0 else math.nan,
+               "C'_se over beds": c_jack, "d1 [m]": drag.drag_length, "d1/D_b": drag.drag_length / d_b,
+               "d1/D_b_se": d1_rel * drag.joint_se, "d1/D_b_se over beds": d1_rel * c_jack,
                "C": drag.C, "slope speed [m/s]": slope.speed, "surface [D_b]": surface_db, "bin [D_b]": bin_db}
     return fmap, numbers, drag
 
@@ -149,11 +165,12 @@ def entry_rows(runs, bin_db: float = 0.05, window_db: float = 0.5) -> list[dict]
     w, t_c, v_c = recs[0].mass * g, math.sqrt(d_b / g), math.sqrt(g * d_b)
     entries = entry_transients(recs, bin_db * d_b, window_db * d_b)
     cross: dict[float, list] = {}
-    for s in sorted({r.seed for r in recs}):
+    quasi_static = min(r.speed for r in recs) <= QUASI_STATIC_MAX * v_c   # else no branch to cross over to
+    for s in sorted({r.seed for r in recs}) if quasi_static else ():
         fmap = force_map([r for r in recs if r.seed == s], bin_width=0.25 * d_b)
         for v, z in zip(fmap.speeds[1:], crossover_depths(fmap)[1:]):
             cross.setdefault(float(v), []).append(z)
-    reach = fmap.depth[-1] + 0.125 * d_b
+    reach = (max(float(np.max(r.depth)) for r in recs) // (0.25 * d_b)) * 0.25 * d_b   # the bins' bottom
 
     def mean_se(x):
         x = np.asarray(x, dtype=float)
@@ -172,6 +189,6 @@ def entry_rows(runs, bin_db: float = 0.05, window_db: float = 0.5) -> list[dict]
                      "crossover depth/D_b": z, "crossover depth/D_b_se": z_se,
                      "crossover time/T_c": z * d_b / v / t_c if n_z else math.nan,
                      "crossover time/T_c_se": z_se * d_b / v / t_c if n_z else math.nan,
-                     "n_crossed": n_z, "n_beyond_map": int(np.sum(np.isnan(zc))),
+                     "n_crossed": n_z, "n_beyond_map": int(np.sum(np.isnan(zc))) if quasi_static else 0,
                      "crossover time/T_c beyond": reach / v / t_c})
     return rows
