@@ -30,7 +30,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
 
 from intrusion.cost import cost_rows  # noqa: E402
-from intrusion.report import drag_rows, figure, map_rows, markdown, write_csv  # noqa: E402
+from intrusion.report import drag_rows, figure, map_rows, markdown  # noqa: E402
+from scaling.study import write_csv  # noqa: E402
 from intrusion.study import (QUICK_SPEEDS, SPEEDS, entry_rows, fits,  # noqa: E402
                              free_fall_rows, paired_force_changes, plan, run)
 
