@@ -240,3 +240,55 @@ def test_laws_integrated_together_give_each_law_alone(form):
     assert together[1]["final_depth"][0] != pytest.approx(laws[0].integrate([0.9])["final_depth"][0], rel=1e-3)
     with pytest.raises(ValueError, match="one form and one depth grid"):
         integrate_laws([laws[0], fit_law(drops, FORMS[(FORMS.index(form) + 1) % len(FORMS)])], [[1.0], [1.0]])
+
+
+def test_a_heavy_smoothness_straightens_the_tabulated_law():
+    drops = entry_loss_drops(r=0.6, f0=3.0)
+    grid = FORM["tabulated"].grid(drops)
+    free = fit_law(drops, replace(FORM["tabulated"], smoothness=0.0), grid)
+    stiff = fit_law(drops, replace(FORM["tabulated"], smoothness=1e4), grid)
+    reached = grid <= max(d.final_depth for d in drops)   # past the deepest drop c is tied, F held by its floor
+    assert np.abs(np.diff(stiff.c_coef[reached], 2)).max() * D_B < 1e-3
+    assert np.abs(np.diff(stiff.F_coef[reached], 2)).max() / G < 1e-3
+    assert np.abs(np.diff(free.c_coef[reached], 2)).max() > np.abs(np.diff(stiff.c_coef[reached], 2)).max()
+    # the straight law F0 + k s with one c is what the drops hold: a heavy penalty still closes them
+    c = closure(drops, replace(FORM["tabulated"], smoothness=1e4), n_resamples=0)
+    assert c.summary()["final_depth_in_sample"]["max"] < 0.02
+
+
+def test_cross_validation_picks_the_weight_that_predicts_the_beds_left_out_and_the_nested_closure_is_honest():
+    from bed2d.analysis.closure import chosen_smoothness, nested_closure, smoothness_cv
+    rng = np.random.default_rng(5)
+    drops = [replace(d, final_depth=d.final_depth * (1 + 0.02 * rng.standard_normal()))
+             for d in entry_loss_drops(r=0.6, f0=3.0, seeds=(0, 1, 2, 3), n_speeds=5)]
+    rows = smoothness_cv(drops, (0.0, 0.1, 10.0))
+    assert [r["smoothness"] for r in rows] == [0.0, 0.1, 10.0]
+    best = min(r["out_of_sample_median"] for r in rows)
+    assert chosen_smoothness(rows) in [r["smoothness"] for r in rows if r["out_of_sample_median"] == best]
+    assert chosen_smoothness([{"smoothness": 0.0, "out_of_sample_median": 0.1},
+                              {"smoothness": 3.0, "out_of_sample_median": 0.1}]) == 3.0   # a tie: the smoother
+    nested = nested_closure(drops, (0.0, 10.0))
+    assert np.isfinite(nested["depth_error_out"]).all() and set(nested["chosen"]) == {0, 1, 2, 3}
+    assert nested["median"] < 0.1
+    with pytest.raises(Exception, match="3 or more"):
+        nested_closure([d for d in drops if d.seed < 2])
+    with pytest.raises(Exception, match="2 or more"):
+        smoothness_cv([d for d in drops if d.seed == 0])
+
+
+def test_the_smoothness_study_writes_its_tables_and_refuses_two_beds(tmp_path, tiny_reproduce, capsys):
+    import importlib
+    import csv
+    study = importlib.import_module("closure.run")
+    drops = entry_loss_drops(r=0.6, f0=3.0, seeds=(0, 1, 2), n_speeds=5)
+    from bed2d.analysis.closure import smoothness_cv
+    rows = smoothness_cv(drops, (0.0, 1.0))
+    n_swings = study.write_tables(drops, rows, 1.0, tmp_path)
+    table = list(csv.DictReader((tmp_path / "closure_smoothness.csv").open()))
+    assert [r["chosen"] for r in table] == ["False", "True"] and set(n_swings) == {"unpenalized", "default"}
+    profile = list(csv.DictReader((tmp_path / "closure_profile.csv").open()))
+    assert len(profile) == len(FORM["tabulated"].grid(drops)) and "c D_b default low" in profile[0]
+    assert all(float(r["c D_b default low"]) <= float(r["c D_b default high"]) for r in profile)
+    assert study.main(["--runs", str(tiny_reproduce.out / "runs"), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "on 2 beds; needs 3" in err

@@ -24,7 +24,7 @@ and leaving out one bed realization at a time.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -103,6 +103,9 @@ def fit_law(drops: list[DropData], form: LawForm, grid: np.ndarray | None = None
     rise[1:1 + n_F, 1:1 + n_F] = form.F_increments(n_F)
     rise[1 + n_F:, 1 + n_F:] = ties
     lo, hi = lo[:1 + n_F + n_c], hi[:1 + n_F + n_c]
+    # the penalty counts as much per drop whatever the number of drops: its weight is per drop
+    P = form.penalty(grid, n_F, ties.shape[0], drops[0].gravity, drops[0].diameter)
+    X, y = np.vstack([X, math.sqrt(len(paths)) * P]), np.concatenate([y, np.zeros(len(P))])
     A, held = X @ rise, np.zeros(1 + n_F + n_c)
     free = np.ones(len(held), dtype=bool)
     if drag is not None:
@@ -266,8 +269,9 @@ class LawComparison:
         grid = self.closures[FORMS[0].name].law.grid
         laws = {}
         for name, c in self.closures.items():
-            laws[name] = {**c.law.to_json(diameter, grid), "parameters": c.law.parameters(diameter),
-                          "parameters_se": c.parameters_se(), "closure": c.summary(), "profile_ci68": c.profile_ci68}
+            laws[name] = {**c.law.to_json(diameter, grid), **_smoothness(c.law.form),
+                          "parameters": c.law.parameters(diameter), "parameters_se": c.parameters_se(),
+                          "closure": c.summary(), "profile_ci68": c.profile_ci68}
         table, errors = self.written
         return {"law": {**table.to_json(diameter), "fitted_form": self.best.law.form.name,
                         "closure": {**self.headline(),
@@ -285,6 +289,62 @@ class LawComparison:
                 "final_depth_in_sample": stats_of(self.written[1])}
 
 
+def _smoothness(form: LawForm) -> dict:
+    """forcelaw.json's record of a penalized form's weight (bed2d.analysis.laws.TabulatedLaw)."""
+    return {"smoothness": form.smoothness} if hasattr(form, "smoothness") else {}
+
+
 def compare_laws(drops: list[DropData], n_resamples: int = 100, seed: int = 0) -> LawComparison:
     """:func:`closure` of every form in FORMS on ``drops``."""
     return LawComparison({f.name: closure(drops, f, n_resamples=n_resamples, seed=seed) for f in FORMS})
+
+
+SMOOTHNESS_CANDIDATES = (0.0, 0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
+"""The tabulated law's smoothness weights that :func:`smoothness_cv` tries (0: the table unpenalized)."""
+
+
+def smoothness_cv(drops: list[DropData], candidates=SMOOTHNESS_CANDIDATES, form: LawForm = FORMS[0]) -> list[dict]:
+    """Each smoothness weight's closure leaving one bed out (2 or more beds): the median and worst
+    |error| of the final depth out of sample, the median in sample, and the largest knot-to-knot step of
+    c D_b. The weight to use is the one with the smallest median out of sample (:func:`chosen_smoothness`)."""
+    if len(np.unique([d.seed for d in drops])) < 2:
+        raise AnalysisError("smoothness_cv: needs drops on 2 or more bed realizations")
+    rows = []
+    for lam in candidates:
+        c = closure(drops, replace(form, smoothness=float(lam)), n_resamples=0)
+        s = c.summary()
+        rows.append({"smoothness": float(lam), "out_of_sample_median": s["final_depth_out_of_sample"]["median"],
+                     "out_of_sample_max": s["final_depth_out_of_sample"]["max"],
+                     "in_sample_median": s["final_depth_in_sample"]["median"],
+                     "largest c D_b step": float(np.max(np.abs(np.diff(c.law.c_coef)), initial=0.0)) * c.diameter})
+    return rows
+
+
+def chosen_smoothness(rows: list[dict]) -> float:
+    """The weight of :func:`smoothness_cv`'s rows with the smallest median error out of sample (the
+    smoother one of a tie)."""
+    best = min(r["out_of_sample_median"] for r in rows)
+    return max(r["smoothness"] for r in rows if r["out_of_sample_median"] <= best)
+
+
+def nested_closure(drops: list[DropData], candidates=SMOOTHNESS_CANDIDATES, form: LawForm = FORMS[0]) -> dict:
+    """The out-of-sample closure of the smoothness chosen by cross-validation, honestly: each bed in turn
+    is left out, the weight chosen by :func:`smoothness_cv` on the other beds (3 or more in all), the law
+    fitted on them at that weight predicts the bed left out. Returns the relative errors of the final
+    depth (drop order), each bed's chosen weight and their median and worst |error|."""
+    seeds = np.array([d.seed for d in drops])
+    unique = np.unique(seeds)
+    if len(unique) < 3:
+        raise AnalysisError("nested_closure: needs drops on 3 or more bed realizations")
+    errors, chosen = np.full(len(drops), np.nan), {}
+    for s in unique:
+        kept = [d for d in drops if d.seed != s]
+        lam = chosen_smoothness(smoothness_cv(kept, candidates, form))
+        law = fit_law(kept, replace(form, smoothness=lam), form.grid(drops))
+        out = [d for d in drops if d.seed == s]
+        caps = {"t_max": 3 * max(d.stop_time for d in drops) + 0.05,
+                "s_max": 3 * max(d.final_depth for d in drops) + drops[0].diameter}
+        pred = law.integrate([d.impact_speed for d in out], **caps)["final_depth"]
+        errors[seeds == s] = pred / np.array([d.final_depth for d in out]) - 1
+        chosen[int(s)] = lam
+    return {"depth_error_out": errors, "chosen": chosen, **stats_of(errors)}

@@ -18,6 +18,9 @@ GRID_STEP = 0.25
 """Spacing of the tabulated law's depth grid, in D_b: two grains. The default's drops do not resolve
 it: leaving one bed out, the tabulated law closes no better than F0 + k s with one c
 (docs/validation.md, section 7), so a finer grid would fit noise."""
+SMOOTHNESS = 1.0
+"""Weight of the tabulated law's smoothness penalty (:meth:`TabulatedLaw.penalty`), chosen by cross-validation
+over beds (bed2d.analysis.closure.smoothness_cv; docs/validation.md, section 7)."""
 LAW_DT = 1e-4
 """Time step [s] of the law's integration (RK4), the simulation's own; halving it moves a final depth
 by under 1e-4 relative (tested)."""
@@ -57,6 +60,11 @@ class LawForm:
         """The c coefficients as a matrix times the fitted unknowns, for drops that reach ``reach`` [m]
         deep (the identity: each coefficient fitted on its own)."""
         return np.eye(len(grid) if len(grid) else 1)
+
+    def penalty(self, grid: np.ndarray, n_F: int, n_c: int, gravity: float, diameter: float) -> np.ndarray:
+        """Rows of a penalty on the coefficients (r^2, F, c), added to the fit's least squares as rows
+        that should be 0, weighted as one drop's energy rows are (none: a form fitted on the data alone)."""
+        return np.zeros((0, 1 + n_F + n_c))
 
     def evaluators(self, grid: np.ndarray, F_coef: np.ndarray, c_coef: np.ndarray):
         """F/m and c as fast functions of depth arrays (the integration's inner loop)."""
@@ -105,9 +113,11 @@ class OffsetLaw(LawForm):
 
 @dataclass(frozen=True)
 class TabulatedLaw(LawForm):
-    """F/m and c on a depth grid, linear between its points and constant beyond; F never falls with depth."""
+    """F/m and c on a depth grid, linear between its points and constant beyond; F never falls with depth;
+    their curvature penalized with weight ``smoothness`` (0: none; large: F/m and c straight lines)."""
 
     grid_step: float = GRID_STEP   # D_b
+    smoothness: float = SMOOTHNESS
 
     def grid(self, drops):
         """Every grid_step D_b from 0 to the deepest final depth [m]."""
@@ -135,6 +145,16 @@ class TabulatedLaw(LawForm):
         ties[reached:, reached - 1] = 1.0
         return ties
 
+    def penalty(self, grid, n_F, n_c, gravity, diameter):
+        # second differences of F/(m g) and of c D_b, both dimensionless: a straight line costs nothing,
+        # so the penalty pulls the table towards F0 + k s and a c linear in depth, never towards 0
+        n = len(grid)
+        rows = np.zeros((2 * max(n - 2, 0), 1 + n_F + n_c))
+        for j in range(1, n - 1):
+            rows[j - 1, 1 + j - 1:1 + j + 2] = np.array([1.0, -2.0, 1.0]) / gravity
+            rows[n - 3 + j, 1 + n_F + j - 1:1 + n_F + j + 2] = np.array([1.0, -2.0, 1.0]) * diameter
+        return self.smoothness * rows
+
     def evaluators(self, grid, F_coef, c_coef):
         # the hat coefficients are the table's values, so np.interp is the law itself
         return (lambda s: np.interp(s, grid, F_coef)), (lambda s: np.interp(s, grid, c_coef))
@@ -153,7 +173,8 @@ class TabulatedLaw(LawForm):
 
 
 FORMS = (
-    TabulatedLaw("tabulated", "F(s)/m and c(s) tabulated every 0.25 D_b, entry ratio r", True),
+    TabulatedLaw("tabulated", "F(s)/m and c(s) tabulated every 0.25 D_b, curvature penalized, entry ratio r",
+                 True),
     PaperLaw("paper", "the paper's k|z| and one d1 (r = 1)", False),
     OffsetLaw("paper_entry", "F0 + k|z|, one d1, entry ratio r", True),
 )

@@ -14,24 +14,21 @@ wide) in --out. On beds the default was not chosen on, this is its out-of-sample
 """
 
 import argparse
-import csv
 import sys
 from dataclasses import replace
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # experiments/studies: a study folder is a package
+
 import numpy as np
 
-from bed2d.analysis import AnalysisError, drop_data
-from bed2d.analysis.closure import SMOOTHNESS_CANDIDATES, chosen_smoothness, closure, nested_closure, smoothness_cv
-from bed2d.analysis.laws import FORMS, SMOOTHNESS
-from bed2d.record import atomic_write, load_runs
+from scaling.study import write_csv  # noqa: E402
 
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    with atomic_write(path) as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
-        w.writeheader()
-        w.writerows({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows)
+from bed2d.analysis import AnalysisError, drop_data  # noqa: E402
+from bed2d.analysis.closure import (SMOOTHNESS_CANDIDATES, chosen_smoothness, closure, nested_closure,  # noqa: E402
+                                    smoothness_cv)
+from bed2d.analysis.laws import FORMS, SMOOTHNESS  # noqa: E402
+from bed2d.record import load_runs  # noqa: E402
 
 
 def swings(c: np.ndarray, band: np.ndarray) -> np.ndarray:
