@@ -64,7 +64,7 @@ def figure(fmap, drag, g: float, path: Path, free_fall: list[dict] = ()) -> Path
     a.set_xlabel("z / D$_b$"), a.set_ylabel("F / m g"), a.set_yscale("log"), a.legend(fontsize=7)
     a.set_title("(a) the force at each drive speed", loc="left")
     b.errorbar(drag.depth / d, drag.coefficient, yerr=drag.coefficient_se, marker="o", capsize=2)
-    b.axhline(drag.joint, color="k", ls=":", label=f"joint: d1 = {drag.drag_length / d:.2f} D$_b$")
+    b.axhline(drag.joint, color="k", ls=":", label=f"joint, past the surface: d1 = {drag.drag_length / d:.2f} D$_b$")
     b.set_xlabel("z / D$_b$"), b.set_ylabel("C' = (F - F$_{slowest}$) / (v$^2$ - v$_{slowest}^2$) [N s$^2$/m$^2$]")
     b.set_title("(b) the v$^2$ coefficient against depth", loc="left"), b.legend(fontsize=7)
     if free_fall:
