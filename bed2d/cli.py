@@ -311,17 +311,16 @@ def cmd_sweep(args) -> int:
 
 def cmd_check(args) -> int:
     from .analysis.trends import format_table
-    from .execution.pipelines import ARMS, check, denser_config, driven_config, nose_config
+    from .execution.pipelines import ARMS, check
     cfg = config_from_args(args)
     out = check_out_dir(args.out)
     spec = _series_spec(args)
     options = _options(args)
     _check_execution(args, spec.configs(cfg))
     arms = tuple(name for name in ARMS if getattr(args, name))
-    # a configuration an arm cannot make (no denser pour, no disk, not pymunk) is refused before any drop
-    for name, make in (("packing", denser_config), ("shapes", nose_config), ("intrusion", driven_config)):
-        if name in arms:
-            make(cfg)
+    for name in arms:  # a configuration an arm cannot make (no denser pour, no disk) is refused before any drop
+        if ARMS[name].config:
+            ARMS[name].config(cfg)
     _, trends, res = _run(check, cfg, out, spec, options, arms, progress=_progress(args), **_run_options(args))
     print(format_table(trends))
     if res is not None and res.closure:

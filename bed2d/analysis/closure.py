@@ -180,8 +180,7 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     v0 = np.array([d.impact_speed for d in drops])
     measured = np.array([d.final_depth for d in drops])
     t_stop = np.array([d.stop_time for d in drops])
-    # a law that does not stop the projectile is cut where no drop went: its depth there is the error
-    caps = {"t_max": 3 * float(np.nanmax(t_stop)) + 0.05, "s_max": 3 * float(measured.max()) + drops[0].diameter}
+    caps = _caps(drops)
     seeds = np.array([d.seed for d in drops])
     unique = np.unique(seeds)
     left_out = unique if len(unique) >= 2 else unique[:0]
@@ -201,6 +200,12 @@ def closure(drops: list[DropData], form: LawForm = FORMS[0], n_resamples: int = 
     if len(unique) >= 3 and n_resamples:
         res.profile_ci68 = _profile_band(drops, paths, form, grid, seeds, unique, n_resamples, seed, drag)
     return res
+
+
+def _caps(drops: list[DropData]) -> dict:
+    """Where a law that does not stop the projectile is cut: where no drop went (its depth there is the error)."""
+    return {"t_max": 3 * float(np.nanmax([d.stop_time for d in drops])) + 0.05,
+            "s_max": 3 * max(d.final_depth for d in drops) + drops[0].diameter}
 
 
 def _z_times(drops: list[DropData]) -> np.ndarray:
@@ -342,9 +347,7 @@ def nested_closure(drops: list[DropData], candidates=SMOOTHNESS_CANDIDATES, form
         lam = chosen_smoothness(smoothness_cv(kept, candidates, form))
         law = fit_law(kept, replace(form, smoothness=lam), form.grid(drops))
         out = [d for d in drops if d.seed == s]
-        caps = {"t_max": 3 * max(d.stop_time for d in drops) + 0.05,
-                "s_max": 3 * max(d.final_depth for d in drops) + drops[0].diameter}
-        pred = law.integrate([d.impact_speed for d in out], **caps)["final_depth"]
+        pred = law.integrate([d.impact_speed for d in out], **_caps(drops))["final_depth"]
         errors[seeds == s] = pred / np.array([d.final_depth for d in out]) - 1
         chosen[int(s)] = lam
     return {"depth_error_out": errors, "chosen": chosen, **stats_of(errors)}

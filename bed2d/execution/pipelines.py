@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Callable, NamedTuple
 
 from ..analysis import AnalysisError, AnalysisOptions, ForceLawResult, analyze
 from ..analysis.trends import (DENSE_POUR_FRICTION, DENSITY_SCALING_FACTOR, INTRUSION_SPEEDS, INTRUSION_TREND,
@@ -85,8 +86,7 @@ def check(base: Config, out: str | Path, spec: SweepSpec, options: AnalysisOptio
         trends = [Trend("analysis", "the force-law analysis is possible on these drops", False, str(exc),
                         "at least 3 drops at rest reaching 2 fixed depths")]
     for name in arms:
-        trend, folder = ARMS[name]
-        trends.append(trend(base, usable, spec, beside(out, folder), **run_options))
+        trends.append(ARMS[name].trend(base, usable, spec, beside(out, ARMS[name].folder), **run_options))
     with atomic_write(Path(out) / "check.json") as fh:
         json.dump(nan_to_none([t.__dict__ for t in trends]), fh, indent=2)
     return sweep, trends, res
@@ -221,6 +221,12 @@ def intrusion_trend(base: Config, runs: list[Run], spec: SweepSpec, out: Path, *
     return force_grows_with_speed(forces, _vc(base))
 
 
-ARMS = {"scaling": (density_trend, "lighter"), "packing": (packing_trend, "denser"),
-        "shapes": (shape_trend, "nose"), "intrusion": (intrusion_trend, "driven")}
-"""``check``'s optional checks: the name (a ``bed2d check --NAME`` flag) -> (its trend, its folder's suffix)."""
+class Arm(NamedTuple):
+    trend: Callable[..., Trend]              # (base, runs, spec, out, **run_options) -> the arm's row
+    folder: str                              # the suffix of its drops' folder beside ``out``
+    config: Callable[[Config], Config] | None  # the arm's configuration; raises ConfigError where it cannot be made
+
+
+ARMS = {"scaling": Arm(density_trend, "lighter", None), "packing": Arm(packing_trend, "denser", denser_config),
+        "shapes": Arm(shape_trend, "nose", nose_config), "intrusion": Arm(intrusion_trend, "driven", driven_config)}
+"""``check``'s optional checks: the name (a ``bed2d check --NAME`` flag) -> its :class:`Arm`."""
